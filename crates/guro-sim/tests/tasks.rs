@@ -1,0 +1,179 @@
+//! Behaviour of the built-in tasks on the real MuJoCo model.
+
+use std::sync::Arc;
+
+use guro_sim::{LocomotionConfig, LocomotionTask, SimError, Task, TASK_NAMES, World, make_task, scene::RobotSource};
+
+const STAND: [f64; 12] = [0.0; 12];
+
+#[test]
+fn aliengo_stands_still_for_ten_seconds_on_flat_ground() {
+    let task = make_task("flat", 0).unwrap();
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let mut obs = vec![0.0; task.obs_dim()];
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    for _ in 0..500 {
+        let out = w.step_no_reset(task.as_ref(), &STAND);
+        assert!(!out.done || out.truncated, "fell at t = {}", w.data().time());
+        let h = w.data().qpos()[2];
+        lo = lo.min(h);
+        hi = hi.max(h);
+    }
+    w.observe(task.as_ref(), &mut obs);
+    assert!(lo >= 0.36 && hi <= 0.45, "base height left [0.36, 0.45]: {lo}..{hi}");
+    // and it really stands still: no drift, no spin
+    let q = w.data().qpos();
+    assert!(q[0].abs() < 0.1 && q[1].abs() < 0.1, "drifted to ({}, {})", q[0], q[1]);
+    assert!(obs[0..6].iter().all(|v| v.abs() < 0.05), "still moving: {:?}", &obs[0..6]);
+    assert!((w.data().time() - 10.0).abs() < 1e-9);
+}
+
+#[test]
+fn motors_off_robot_collapses_and_the_episode_terminates() {
+    // With the servos holding nothing (targets far from the pose would be clipped, so instead
+    // lower the trunk until it touches), the termination rule must fire.
+    let task = make_task("flat", 0).unwrap();
+    let mut w = World::new(task.as_ref(), 0, 0);
+    w.data_mut().qpos_mut()[2] = 0.06; // trunk on the floor
+    w.data_mut().forward();
+    assert!(task.terminated(w.data()));
+    let out = w.step_no_reset(task.as_ref(), &STAND);
+    assert!(out.done && !out.truncated && out.finished.unwrap().fell);
+}
+
+#[test]
+fn every_task_builds_and_runs_two_seconds() {
+    for name in TASK_NAMES {
+        let task = make_task(name, 1).unwrap();
+        let mut w = World::new(task.as_ref(), 1, 0);
+        let mut obs = vec![0.0; task.obs_dim()];
+        for _ in 0..100 {
+            let out = w.step(task.as_ref(), &STAND, &mut obs);
+            assert!(out.reward.is_finite(), "{name}: reward {}", out.reward);
+            assert!(!out.done, "{name}: standing robot ended its episode at {}", w.data().time());
+            assert!(obs.iter().all(|v| v.is_finite()), "{name}: non-finite observation");
+        }
+        let expected = if name == "flat" { 48 } else { 69 };
+        assert_eq!(task.obs_dim(), expected, "{name}");
+    }
+}
+
+#[test]
+fn incline_foot_contacts_use_the_configured_low_friction() {
+    let task = make_task("incline", 0).unwrap();
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let mut obs = vec![0.0; task.obs_dim()];
+    // the initial settling slides the robot a little; after 2 s it stands on all four feet
+    for _ in 0..100 {
+        w.step(task.as_ref(), &STAND, &mut obs);
+    }
+    let feet = task.robot().foot_geoms;
+    let contacts: Vec<_> = w
+        .data()
+        .contact()
+        .iter()
+        .filter(|c| feet.contains(&(c.geom[0] as usize)) || feet.contains(&(c.geom[1] as usize)))
+        .map(|c| c.friction[0])
+        .collect();
+    assert!(contacts.len() >= 4, "expected all four feet on the slope, got {} contacts", contacts.len());
+    for mu in contacts {
+        assert_eq!(mu, 0.3);
+    }
+    // and the robot stands on the slope, not beside it
+    let h = task.height_over_terrain(w.data());
+    assert!(h > 0.3 && h < 0.5, "height over the slope {h}");
+}
+
+#[test]
+fn flat_foot_contacts_use_the_floor_friction() {
+    let task = make_task("flat", 0).unwrap();
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let mut obs = vec![0.0; task.obs_dim()];
+    for _ in 0..10 {
+        w.step(task.as_ref(), &STAND, &mut obs);
+    }
+    assert!(w.data().contact().iter().all(|c| c.friction[0] == 1.0));
+}
+
+#[test]
+fn terrain_height_function_matches_what_mujoco_collides_with() {
+    // Cast rays straight down and compare the hit height with Terrain::height.
+    for name in ["uneven", "stairs", "incline"] {
+        let task = make_task(name, 5).unwrap();
+        let mut data = guro_sim::new_data(task.model());
+        data.forward();
+        let mut worst: f64 = 0.0;
+        for i in 0..200 {
+            let x = -0.5 + 0.0237 * i as f64;
+            let y = -0.6 + 0.0061 * i as f64;
+            let top = 3.0;
+            // exclude the robot (body 1 = trunk subtree root) from the ray
+            let (geom, dist) = data.ray(&[x, y, top], &[0.0, 0.0, -1.0], None, true, Some(task.robot().trunk_body), None);
+            if geom.is_none() {
+                continue;
+            }
+            let hit = top - dist;
+            let err = (hit - task.terrain().height(x, y)).abs();
+            // stair edges: a ray can land right on a riser
+            if name == "stairs" && err > 0.05 {
+                continue;
+            }
+            worst = worst.max(err);
+        }
+        assert!(worst < 1e-6, "{name}: height function off by {worst} m");
+    }
+}
+
+#[test]
+fn unknown_task_lists_the_valid_ones() {
+    let err = make_task("mars", 0).unwrap_err();
+    assert!(matches!(err, SimError::UnknownTask { .. }));
+    let msg = err.to_string();
+    for name in TASK_NAMES {
+        assert!(msg.contains(name), "{msg}");
+    }
+}
+
+#[test]
+fn malformed_robot_file_names_the_file_and_mujocos_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("broken.xml");
+    std::fs::write(&path, "<mujoco><worldbody><body name='trunk'><geom type='box' size='a b c'/></body></worldbody></mujoco>").unwrap();
+    let err = LocomotionTask::new(LocomotionConfig::default(), &RobotSource::File(path.clone())).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("broken.xml"), "{msg}");
+    assert!(matches!(err, SimError::Compile { .. }), "{err:?}");
+    assert!(msg.to_lowercase().contains("size") || msg.to_lowercase().contains("number"), "no MuJoCo message: {msg}");
+
+    let missing = dir.path().join("missing.xml");
+    let err = LocomotionTask::new(LocomotionConfig::default(), &RobotSource::File(missing)).unwrap_err();
+    assert!(matches!(err, SimError::ReadAsset { .. }) && err.to_string().contains("missing.xml"), "{err}");
+
+    // valid MJCF, but not an AlienGo
+    let other = dir.path().join("ball.xml");
+    std::fs::write(&other, "<mujoco><worldbody><body name='ball'><freejoint/><geom size='0.1'/></body></worldbody></mujoco>").unwrap();
+    let err = LocomotionTask::new(LocomotionConfig::default(), &RobotSource::File(other)).unwrap_err();
+    assert!(err.to_string().contains("trunk"), "{err}");
+}
+
+#[test]
+fn invalid_task_config_names_the_key() {
+    let mut cfg = LocomotionConfig::default();
+    cfg.ctrl_dt = 0.021;
+    let err = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap_err();
+    assert!(err.to_string().contains("ctrl_dt"), "{err}");
+    let mut cfg = LocomotionConfig::default();
+    cfg.cost.height = f64::NAN;
+    let err = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap_err();
+    assert!(err.to_string().contains("cost.height"), "{err}");
+}
+
+#[test]
+fn a_task_is_usable_through_the_trait_object() {
+    let task: Arc<dyn Task> = make_task("stairs", 0).unwrap();
+    assert_eq!(task.act_dim(), 12);
+    assert_eq!(task.substeps(), 5);
+    assert_eq!(task.max_steps(), 500);
+    assert!((task.ctrl_dt() - 0.02).abs() < 1e-15);
+    assert!(task.success(3.5, false) && !task.success(3.5, true) && !task.success(3.0, false));
+}
