@@ -439,6 +439,12 @@ impl LocomotionTask {
         &self.config
     }
 
+    /// Mutable access to the compiled model while no world shares it yet (e.g. to change
+    /// `opt` flags before building worlds); `None` once it is shared.
+    pub fn model_mut(&mut self) -> Option<&mut MjModel> {
+        Arc::get_mut(&mut self.model)
+    }
+
     /// The terrain.
     #[must_use]
     pub fn terrain(&self) -> &Terrain {
@@ -695,6 +701,7 @@ impl Task for LocomotionTask {
 ///
 /// # Example
 /// ```
+/// use guro_sim::Task;
 /// let task = guro_sim::make_task("uneven", 7).unwrap();
 /// assert_eq!(task.name(), "uneven");
 /// let err = guro_sim::make_task("moon", 0).unwrap_err();

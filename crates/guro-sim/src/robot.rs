@@ -37,6 +37,7 @@ pub const HOME_HEIGHT: f64 = 0.425;
 ///
 /// # Example
 /// ```
+/// use guro_sim::Task;
 /// let task = guro_sim::make_task("flat", 0).unwrap();
 /// let idx = guro_sim::robot::RobotIndex::resolve(task.model(), "scene").unwrap();
 /// assert_eq!(idx.joint_qpos.len(), 12);

@@ -15,6 +15,7 @@ pub const STATE_SPEC: u32 = MjtState::mjSTATE_INTEGRATION as u32;
 ///
 /// # Example
 /// ```
+/// use guro_sim::Task;
 /// let task = guro_sim::make_task("flat", 0).unwrap();
 /// assert!(guro_sim::state::state_size(task.model()) > 37);
 /// ```
@@ -28,6 +29,7 @@ pub fn state_size(model: &MjModel) -> usize {
 ///
 /// # Example
 /// ```
+/// use guro_sim::Task;
 /// let task = guro_sim::make_task("flat", 0).unwrap();
 /// let data = guro_sim::new_data(task.model());
 /// let mut s = Vec::new();
@@ -44,6 +46,7 @@ pub fn capture(data: &Data, out: &mut Vec<f64>) {
 ///
 /// # Example
 /// ```
+/// use guro_sim::Task;
 /// let task = guro_sim::make_task("flat", 0).unwrap();
 /// let mut data = guro_sim::new_data(task.model());
 /// let mut s = Vec::new();

@@ -21,6 +21,7 @@ pub type SimRng = rand_chacha::ChaCha8Rng;
 ///
 /// # Example
 /// ```
+/// use guro_sim::Task;
 /// let task = guro_sim::make_task("flat", 0).unwrap();
 /// let data = guro_sim::new_data(task.model());
 /// assert_eq!(data.qpos().len(), 19);

@@ -1,0 +1,135 @@
+//! `guro sim`: one episode of the plain simulation under a scripted policy.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use guro_sim::mujoco_rs::prelude::MjtDisableBit;
+use guro_sim::scene::RobotSource;
+use guro_sim::{EpisodeMetrics, LocomotionConfig, LocomotionTask, Task, World};
+use serde::Serialize;
+use serde_json::json;
+
+use crate::cli::SimArgs;
+use crate::mcap_log::{Level, RunLog, RunMeta, ns};
+use crate::policy::{Policy, PolicyKind};
+use crate::report;
+
+/// What `guro sim --json` prints.
+#[derive(Debug, Serialize)]
+pub struct SimReport {
+    /// Task name.
+    pub task: String,
+    /// Seed.
+    pub seed: u64,
+    /// Policy.
+    pub policy: PolicyKind,
+    /// Requested episode length (s).
+    pub seconds: f64,
+    /// Simulated time actually run (s).
+    pub sim_seconds: f64,
+    /// Episode metrics.
+    #[serde(flatten)]
+    pub metrics: EpisodeMetrics,
+    /// Wall-clock time (s).
+    pub wall_s: f64,
+    /// The MCAP log, if one was written.
+    pub log: Option<String>,
+}
+
+/// Builds the task for `guro sim` and friends: preset, optional custom robot, episode length.
+///
+/// # Errors
+/// Unknown task, unreadable or malformed robot file.
+pub fn build_task(name: &str, seed: u64, seconds: f64, robot: Option<&std::path::Path>) -> Result<LocomotionTask> {
+    let mut cfg = LocomotionConfig::preset(name, seed)?;
+    cfg.episode_seconds = seconds;
+    let source = robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf()));
+    Ok(LocomotionTask::new(cfg, &source)?)
+}
+
+/// Runs `guro sim`.
+///
+/// # Errors
+/// Bad task or robot, unwritable log path (checked before simulating), I/O errors.
+pub fn run(args: &SimArgs) -> Result<()> {
+    let mut task = build_task(&args.task, args.seed, args.seconds, args.robot.as_deref())?;
+    if args.policy == PolicyKind::Zero {
+        let model = task.model_mut().context("model is shared")?;
+        model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ACTUATION as i32;
+    }
+    let task = Arc::new(task);
+    let meta = RunMeta {
+        command: "sim".into(),
+        task: task.name().into(),
+        seed: args.seed,
+        config: json!({ "task": task.config(), "policy": args.policy, "seconds": args.seconds }),
+    };
+    let mut log = match &args.log {
+        Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),
+        None => None,
+    };
+    let start = Instant::now();
+    let metrics = simulate(task.as_ref(), args.seed, args.policy, log.as_mut())?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let log_path = match log {
+        Some(l) => Some(l.finish()?.display().to_string()),
+        None => None,
+    };
+    let sim_seconds = metrics.length as f64 * task.ctrl_dt();
+    let human = format!(
+        "{} | policy {:?} | {:.2} s simulated in {:.3} s\nreturn {:.3}  mean reward {:.4}  progress {:.3} m  success {}  fell {}  length {}{}",
+        task.name(), args.policy, sim_seconds, wall_s, metrics.return_, metrics.mean_reward, metrics.progress_m,
+        metrics.success, metrics.fell, metrics.length,
+        log_path.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
+    );
+    let report = SimReport {
+        task: task.name().into(),
+        seed: args.seed,
+        policy: args.policy,
+        seconds: args.seconds,
+        sim_seconds,
+        metrics,
+        wall_s,
+        log: log_path,
+    };
+    report::emit(&human, &report, args.json)
+}
+
+/// One episode (until the time limit or a fall) of `policy`, logged to `log` if given.
+///
+/// # Errors
+/// Log write errors.
+pub fn simulate(task: &LocomotionTask, seed: u64, policy: PolicyKind, mut log: Option<&mut RunLog>) -> Result<EpisodeMetrics> {
+    let mut world = World::new(task, seed, 0);
+    let mut policy = Policy::new(policy, seed);
+    let mut action = vec![0.0; task.act_dim()];
+    let mut state = Vec::new();
+    if let Some(l) = log.as_deref_mut() {
+        l.log(0, Level::Info, &format!("guro sim: task {} seed {seed}", task.name()))?;
+    }
+    let mut t_ns = 0;
+    loop {
+        policy.act(&mut action);
+        // state before the step, then the control the step applies
+        guro_sim::state::capture(world.data(), &mut state);
+        if let Some(l) = log.as_deref_mut() {
+            task.apply_action(world.data_mut(), &action);
+            let ctrl = world.data().ctrl().to_vec();
+            l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0 }))?;
+        }
+        let out = world.step_no_reset(task, &action);
+        t_ns = ns(world.data().time());
+        if let Some(m) = out.finished {
+            if let Some(l) = log.as_deref_mut() {
+                // final state, so the last transition can be checked too
+                guro_sim::state::capture(world.data(), &mut state);
+                let ctrl = world.data().ctrl().to_vec();
+                l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0, "final": true }))?;
+                l.episode(t_ns, 0, &m, json!({ "task": task.name(), "seed": seed }))?;
+                l.log(t_ns, if m.fell { Level::Warning } else { Level::Info }, &format!("episode ended: {m:?}"))?;
+            }
+            return Ok(m);
+        }
+    }
+}

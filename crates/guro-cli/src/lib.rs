@@ -1,0 +1,32 @@
+//! # guro-cli — the `guro` command
+//!
+//! A thin binary over the library crates: it parses arguments ([`cli`]), runs one command
+//! ([`commands`]), prints a human summary and, with `--json`, one JSON object as the last line
+//! of stdout ([`report`]), and writes self-contained MCAP logs for Foxglove ([`mcap_log`]).
+//!
+//! ```text
+//! guro tasks
+//! guro sim --task incline --seconds 10 --seed 0 --policy stand --log run.mcap --json
+//! guro bench sim --task flat --worlds 8 --json
+//! ```
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod commands;
+pub mod mcap_log;
+pub mod policy;
+pub mod report;
+
+use cli::{BenchCommand, Cli, Command};
+
+/// Runs a parsed command line.
+///
+/// # Errors
+/// Whatever the command reports; `main` prints it once as `Error: ...`.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Tasks(a) => commands::tasks::run(&a),
+        Command::Sim(a) => commands::sim::run(&a),
+        Command::Bench(BenchCommand::Sim(a)) => commands::bench_sim::run(&a),
+    }
+}

@@ -1,0 +1,564 @@
+//! Self-contained MCAP run logs that open in Foxglove.
+//!
+//! A log holds, beside the messages, everything needed to replay the run exactly with
+//! MuJoCo 3.17: the compiled model as the attachment `model.mjb`, the scene MJCF
+//! (`scene.xml` and the files it includes), and a `guro.run` metadata record (task, seed,
+//! timing, versions, resolved config).
+//!
+//! | topic | schema | content |
+//! |---|---|---|
+//! | `/sim/state` | `guro.SimState` | per control step: `state` (the full `mjSTATE_INTEGRATION` vector *before* the step), `qpos`, `qvel`, `ctrl` (applied for the next `substeps` physics steps), `time` |
+//! | `/tf` | `foxglove.FrameTransforms` | world → body transforms of every body |
+//! | `/scene` | `foxglove.SceneUpdate` | the geoms as primitives, attached to their body frames (published once) |
+//! | `/episode` | `guro.Episode` | per-episode metrics |
+//! | `/log` | `foxglove.Log` | text log |
+//!
+//! Replay: for consecutive `/sim/state` messages m₀, m₁ of one episode, `mj_setState(m₀.state,
+//! mjSTATE_INTEGRATION)`, `ctrl ← m₀.ctrl`, `mj_step` × `substeps` gives m₁.qpos / m₁.qvel bit
+//! for bit (JSON numbers are written in shortest round-trip form).
+//!
+//! The file is written under a temporary name beside the target and renamed by
+//! [`RunLog::finish`], so a crashed run never leaves a truncated log at the target path.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use guro_sim::mujoco_rs::prelude::*;
+use guro_sim::{Data, EpisodeMetrics, Task};
+use serde::Serialize;
+use serde_json::{Value, json};
+
+/// Run metadata written as the `guro.run` record.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunMeta {
+    /// Command that produced the log (`sim`, `mpc`, `train`, ...).
+    pub command: String,
+    /// Task name.
+    pub task: String,
+    /// Seed.
+    pub seed: u64,
+    /// Resolved configuration (any serialisable value), stored as JSON.
+    pub config: Value,
+}
+
+/// Foxglove log levels.
+#[derive(Debug, Clone, Copy)]
+#[allow(missing_docs)]
+pub enum Level {
+    Debug = 1,
+    Info = 2,
+    Warning = 3,
+    Error = 4,
+}
+
+/// Channel ids of the standard topics.
+#[derive(Debug, Clone, Copy)]
+struct Channels {
+    state: u16,
+    tf: u16,
+    scene: u16,
+    episode: u16,
+    log: u16,
+}
+
+/// An MCAP log being written.
+pub struct RunLog {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    tmp: PathBuf,
+    path: PathBuf,
+    ch: Channels,
+    extra: BTreeMap<String, u16>,
+    seq: u32,
+    body_names: Vec<String>,
+}
+
+impl std::fmt::Debug for RunLog {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunLog").field("path", &self.path).finish_non_exhaustive()
+    }
+}
+
+fn time_json(t_ns: u64) -> Value {
+    json!({ "sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000 })
+}
+
+/// Simulation seconds → log nanoseconds.
+#[must_use]
+pub fn ns(seconds: f64) -> u64 {
+    (seconds.max(0.0) * 1e9).round() as u64
+}
+
+/// Opens `path` for writing through a temporary sibling file, so that bad paths fail before any
+/// work starts. Returns the temporary path and the open file.
+///
+/// # Errors
+/// When the directory does not exist or cannot be written; the message names `path`.
+pub fn open_atomic(path: &Path) -> Result<(PathBuf, File)> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("'{}' is not a file path", path.display()))?
+        .to_string_lossy()
+        .to_string();
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if path.is_dir() {
+        anyhow::bail!("cannot write '{}': it is a directory", path.display());
+    }
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let file = File::create(&tmp).with_context(|| format!("cannot write '{}'", path.display()))?;
+    Ok((tmp, file))
+}
+
+/// Renames a finished temporary file onto its target.
+///
+/// # Errors
+/// When the rename fails; the message names both paths.
+pub fn commit_atomic(tmp: &Path, path: &Path) -> Result<()> {
+    std::fs::rename(tmp, path).with_context(|| format!("cannot move '{}' to '{}'", tmp.display(), path.display()))
+}
+
+impl RunLog {
+    /// Creates a log at `path` for a run of `task` and writes the metadata, attachments and the
+    /// scene. Fails (naming the path) before anything else when the path cannot be written.
+    ///
+    /// # Errors
+    /// I/O and MCAP errors, with the path in the message.
+    pub fn create(path: &Path, task: &dyn Task, meta: &RunMeta) -> Result<Self> {
+        let (tmp, file) = open_atomic(path)?;
+        let result = Self::start(path, tmp.clone(), file, task, meta);
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
+    }
+
+    fn start(path: &Path, tmp: PathBuf, file: File, task: &dyn Task, meta: &RunMeta) -> Result<Self> {
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .library(format!("guro-rs {}", env!("CARGO_PKG_VERSION")));
+        let mut writer = mcap::Writer::with_options(BufWriter::new(file), opts)
+            .with_context(|| format!("cannot start the MCAP log '{}'", path.display()))?;
+        let mut add = |topic: &str, schema: &str, schema_json: &Value| -> Result<u16> {
+            let sid = writer.add_schema(schema, "jsonschema", schema_json.to_string().as_bytes())?;
+            Ok(writer.add_channel(sid, topic, "json", &BTreeMap::new())?)
+        };
+        let ch = Channels {
+            state: add("/sim/state", "guro.SimState", &schemas::sim_state())?,
+            tf: add("/tf", "foxglove.FrameTransforms", &schemas::frame_transforms())?,
+            scene: add("/scene", "foxglove.SceneUpdate", &schemas::scene_update())?,
+            episode: add("/episode", "guro.Episode", &schemas::object("guro.Episode"))?,
+            log: add("/log", "foxglove.Log", &schemas::log())?,
+        };
+        let model = task.model();
+        let nbody = model.nbody() as usize;
+        let body_names = (0..nbody)
+            .map(|b| {
+                if b == 0 {
+                    "world".to_string()
+                } else {
+                    model.id_to_name(MjtObjBase::mjOBJ_BODY, b).map_or_else(|| format!("body{b}"), str::to_string)
+                }
+            })
+            .collect();
+        let mut log = Self { writer: Some(writer), tmp, path: path.to_path_buf(), ch, extra: BTreeMap::new(), seq: 0, body_names };
+        log.write_header(task, meta)?;
+        Ok(log)
+    }
+
+    fn write_header(&mut self, task: &dyn Task, meta: &RunMeta) -> Result<()> {
+        let model = task.model();
+        let mut md = BTreeMap::new();
+        md.insert("command".to_string(), meta.command.clone());
+        md.insert("task".to_string(), meta.task.clone());
+        md.insert("seed".to_string(), meta.seed.to_string());
+        md.insert("ctrl_dt".to_string(), format!("{}", task.ctrl_dt()));
+        md.insert("sim_dt".to_string(), format!("{}", model.opt().timestep));
+        md.insert("substeps".to_string(), task.substeps().to_string());
+        md.insert("mujoco_version".to_string(), guro_sim::mujoco_version().to_string());
+        md.insert("guro_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+        md.insert("state_spec".to_string(), "mjSTATE_INTEGRATION".to_string());
+        md.insert("state_size".to_string(), guro_sim::state::state_size(model).to_string());
+        md.insert("config".to_string(), meta.config.to_string());
+        self.w().write_metadata(&mcap::records::Metadata { name: "guro.run".into(), metadata: md })?;
+
+        let mut mjb = vec![0u8; model.size()];
+        model.save_to_buffer(&mut mjb).map_err(|e| anyhow::anyhow!("cannot serialise the model: {e}"))?;
+        self.attach("model.mjb", "application/x-mujoco-mjb", &mjb)?;
+        self.attach("scene.xml", "application/xml", task.scene_xml().as_bytes())?;
+        for (name, contents) in task.included_files() {
+            self.attach(&name, "application/xml", contents.as_bytes())?;
+        }
+        let scene = scene_entities(model, &self.body_names);
+        self.write_raw(self.ch.scene, 0, &json!({ "deletions": [], "entities": scene }))?;
+        Ok(())
+    }
+
+    fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<()> {
+        self.w().attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: name.into(),
+            media_type: media_type.into(),
+            data: std::borrow::Cow::Borrowed(data),
+        })?;
+        Ok(())
+    }
+
+    fn write_raw(&mut self, channel_id: u16, t_ns: u64, value: &Value) -> Result<()> {
+        self.seq = self.seq.wrapping_add(1);
+        let header = mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: t_ns, publish_time: t_ns };
+        self.w().write_to_known_channel(&header, value.to_string().as_bytes())?;
+        Ok(())
+    }
+
+    /// Adds a channel with a JSON schema for an extra topic (e.g. `/mpc/plan`); writing to a
+    /// topic that was never added adds it with a permissive object schema.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn add_topic(&mut self, topic: &str, schema_name: &str, schema: &Value) -> Result<()> {
+        let w = self.w();
+        let sid = w.add_schema(schema_name, "jsonschema", schema.to_string().as_bytes())?;
+        let id = w.add_channel(sid, topic, "json", &BTreeMap::new())?;
+        self.extra.insert(topic.to_string(), id);
+        Ok(())
+    }
+
+    /// Writes `value` on an extra topic at log time `t_ns`.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn write(&mut self, topic: &str, t_ns: u64, value: &Value) -> Result<()> {
+        if !self.extra.contains_key(topic) {
+            let name = format!("guro{}", topic.replace('/', "."));
+            self.add_topic(topic, &name, &schemas::object(&name))?;
+        }
+        let id = self.extra[topic];
+        self.write_raw(id, t_ns, value)
+    }
+
+    /// Logs one control step: the state *before* it (`state`, `qpos`, `qvel`, `time`) and the
+    /// control `ctrl` applied for the next `substeps` physics steps; plus `/tf` of that state.
+    ///
+    /// `data` must hold the pre-step state (its `ctrl` may already be the new one).
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn sim_state(&mut self, t_ns: u64, data: &Data, state: &[f64], ctrl: &[f64], extra: Value) -> Result<()> {
+        let mut msg = json!({
+            "time": data.time(),
+            "state": state,
+            "qpos": data.qpos(),
+            "qvel": data.qvel(),
+            "ctrl": ctrl,
+        });
+        if let (Value::Object(m), Value::Object(e)) = (&mut msg, extra) {
+            m.extend(e);
+        }
+        self.write_raw(self.ch.state, t_ns, &msg)?;
+        self.tf(t_ns, data)
+    }
+
+    /// Writes the world → body transforms of `data` on `/tf`.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn tf(&mut self, t_ns: u64, data: &Data) -> Result<()> {
+        let xpos = data.xpos();
+        let xquat = data.xquat();
+        let transforms: Vec<Value> = (1..self.body_names.len())
+            .map(|b| {
+                let (p, q) = (xpos[b], xquat[b]);
+                json!({
+                    "timestamp": time_json(t_ns),
+                    "parent_frame_id": "world",
+                    "child_frame_id": self.body_names[b],
+                    "translation": { "x": p[0], "y": p[1], "z": p[2] },
+                    // MuJoCo quaternions are (w, x, y, z); Foxglove's are (x, y, z, w).
+                    "rotation": { "x": q[1], "y": q[2], "z": q[3], "w": q[0] },
+                })
+            })
+            .collect();
+        self.write_raw(self.ch.tf, t_ns, &json!({ "transforms": transforms }))
+    }
+
+    /// Writes per-episode metrics on `/episode`.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn episode(&mut self, t_ns: u64, episode: u64, metrics: &EpisodeMetrics, extra: Value) -> Result<()> {
+        let mut msg = serde_json::to_value(metrics)?;
+        if let Value::Object(m) = &mut msg {
+            m.insert("episode".into(), json!(episode));
+            if let Value::Object(e) = extra {
+                m.extend(e);
+            }
+        }
+        self.write_raw(self.ch.episode, t_ns, &msg)
+    }
+
+    /// Writes a text line on `/log`.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn log(&mut self, t_ns: u64, level: Level, message: &str) -> Result<()> {
+        let msg = json!({
+            "timestamp": time_json(t_ns),
+            "level": level as u8,
+            "message": message,
+            "name": "guro",
+            "file": "",
+            "line": 0,
+        });
+        self.write_raw(self.ch.log, t_ns, &msg)
+    }
+
+    /// Finishes the file (summary, indexes) and moves it to its target path.
+    ///
+    /// # Errors
+    /// I/O and MCAP errors, naming the path.
+    pub fn finish(mut self) -> Result<PathBuf> {
+        let mut writer = self.writer.take().context("log already finished")?;
+        let r: Result<()> = (|| {
+            writer.finish()?;
+            let file = writer.into_inner().into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            Ok(())
+        })();
+        r.with_context(|| format!("cannot finish the MCAP log '{}'", self.path.display()))?;
+        commit_atomic(&self.tmp, &self.path)?;
+        Ok(self.path.clone())
+    }
+
+    fn w(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+        self.writer.as_mut().expect("RunLog used after finish")
+    }
+}
+
+impl Drop for RunLog {
+    /// A log that was never finished (an error or a panic mid-run) is removed, so no
+    /// half-written file is left behind.
+    fn drop(&mut self) {
+        if self.writer.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// The model's geoms as Foxglove scene entities: one entity per body, frame-locked to the
+/// body's frame; the heightfield as a triangle list (every second vertex).
+fn scene_entities(model: &MjModel, body_names: &[String]) -> Vec<Value> {
+    let ngeom = model.ngeom() as usize;
+    let gtype = model.geom_type();
+    let gsize = model.geom_size();
+    let gpos = model.geom_pos();
+    let gquat = model.geom_quat();
+    let gbody = model.geom_bodyid();
+    let grgba = model.geom_rgba();
+    let mut per_body: BTreeMap<usize, Value> = BTreeMap::new();
+    for g in 0..ngeom {
+        let b = gbody[g] as usize;
+        let entity = per_body.entry(b).or_insert_with(|| {
+            json!({
+                "timestamp": time_json(0),
+                "frame_id": body_names[b],
+                "id": format!("body/{}", body_names[b]),
+                "lifetime": time_json(0),
+                "frame_locked": true,
+                "metadata": [],
+                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
+                "triangles": [], "texts": [], "models": [],
+            })
+        });
+        let (p, q, s, c) = (gpos[g], gquat[g], gsize[g], grgba[g]);
+        let pose = json!({
+            "position": { "x": p[0], "y": p[1], "z": p[2] },
+            "orientation": { "x": q[1], "y": q[2], "z": q[3], "w": q[0] },
+        });
+        let color = json!({ "r": c[0], "g": c[1], "b": c[2], "a": c[3] });
+        let push = |key: &str, v: Value, e: &mut Value| {
+            if let Some(a) = e[key].as_array_mut() {
+                a.push(v);
+            }
+        };
+        match gtype[g] {
+            MjtGeomBase::mjGEOM_BOX => push(
+                "cubes",
+                json!({ "pose": pose, "size": { "x": 2.0 * s[0], "y": 2.0 * s[1], "z": 2.0 * s[2] }, "color": color }),
+                entity,
+            ),
+            MjtGeomBase::mjGEOM_PLANE => {
+                let (sx, sy) = (if s[0] > 0.0 { 2.0 * s[0] } else { 40.0 }, if s[1] > 0.0 { 2.0 * s[1] } else { 40.0 });
+                push("cubes", json!({ "pose": pose, "size": { "x": sx, "y": sy, "z": 0.001 }, "color": color }), entity);
+            }
+            MjtGeomBase::mjGEOM_SPHERE => push(
+                "spheres",
+                json!({ "pose": pose, "size": { "x": 2.0 * s[0], "y": 2.0 * s[0], "z": 2.0 * s[0] }, "color": color }),
+                entity,
+            ),
+            MjtGeomBase::mjGEOM_CYLINDER | MjtGeomBase::mjGEOM_CAPSULE => {
+                let len = 2.0 * s[1] + if gtype[g] == MjtGeomBase::mjGEOM_CAPSULE { 2.0 * s[0] } else { 0.0 };
+                push(
+                    "cylinders",
+                    json!({ "pose": pose, "size": { "x": 2.0 * s[0], "y": 2.0 * s[0], "z": len },
+                            "bottom_scale": 1.0, "top_scale": 1.0, "color": color }),
+                    entity,
+                );
+            }
+            MjtGeomBase::mjGEOM_HFIELD => {
+                if let Some(tri) = hfield_triangles(model, g, &pose, &color) {
+                    push("triangles", tri, entity);
+                }
+            }
+            _ => {}
+        }
+    }
+    per_body.into_values().collect()
+}
+
+fn hfield_triangles(model: &MjModel, g: usize, pose: &Value, color: &Value) -> Option<Value> {
+    let h = usize::try_from(model.geom_dataid()[g]).ok()?;
+    let nrow = model.hfield_nrow()[h] as usize;
+    let ncol = model.hfield_ncol()[h] as usize;
+    let size = model.hfield_size()[h];
+    let adr = model.hfield_adr()[h] as usize;
+    let data = &model.hfield_data()[adr..adr + nrow * ncol];
+    const STRIDE: usize = 2;
+    let vx = |c: usize| -size[0] + 2.0 * size[0] * c as f64 / (ncol - 1) as f64;
+    let vy = |r: usize| -size[1] + 2.0 * size[1] * r as f64 / (nrow - 1) as f64;
+    let vz = |r: usize, c: usize| f64::from(data[r * ncol + c]) * size[2];
+    let pt = |r: usize, c: usize| json!({ "x": vx(c), "y": vy(r), "z": vz(r, c) });
+    let mut points = Vec::new();
+    let mut r = 0;
+    while r + STRIDE < nrow {
+        let mut c = 0;
+        while c + STRIDE < ncol {
+            let (r1, c1) = (r + STRIDE, c + STRIDE);
+            points.extend([pt(r, c), pt(r, c1), pt(r1, c1), pt(r, c), pt(r1, c1), pt(r1, c)]);
+            c += STRIDE;
+        }
+        r += STRIDE;
+    }
+    Some(json!({ "pose": pose, "points": points, "color": color, "colors": [], "indices": [] }))
+}
+
+/// JSON schemas of the channels (Foxglove's schemas, abridged to the fields written here).
+pub mod schemas {
+    use serde_json::{Value, json};
+
+    fn num() -> Value {
+        json!({ "type": "number" })
+    }
+    fn vec3() -> Value {
+        json!({ "type": "object", "properties": { "x": num(), "y": num(), "z": num() } })
+    }
+    fn quat() -> Value {
+        json!({ "type": "object", "properties": { "x": num(), "y": num(), "z": num(), "w": num() } })
+    }
+    fn time() -> Value {
+        json!({ "type": "object", "properties": { "sec": { "type": "integer" }, "nsec": { "type": "integer" } } })
+    }
+    fn arr(items: Value) -> Value {
+        json!({ "type": "array", "items": items })
+    }
+    fn pose() -> Value {
+        json!({ "type": "object", "properties": { "position": vec3(), "orientation": quat() } })
+    }
+    fn color() -> Value {
+        json!({ "type": "object", "properties": { "r": num(), "g": num(), "b": num(), "a": num() } })
+    }
+
+    /// A permissive object schema titled `title`.
+    #[must_use]
+    pub fn object(title: &str) -> Value {
+        json!({ "title": title, "type": "object" })
+    }
+
+    /// `guro.SimState`.
+    #[must_use]
+    pub fn sim_state() -> Value {
+        json!({
+            "title": "guro.SimState",
+            "description": "Full MuJoCo state before a control step and the control applied during it",
+            "type": "object",
+            "properties": {
+                "time": num(), "state": arr(num()), "qpos": arr(num()), "qvel": arr(num()), "ctrl": arr(num()),
+            }
+        })
+    }
+
+    /// `foxglove.FrameTransforms`.
+    #[must_use]
+    pub fn frame_transforms() -> Value {
+        json!({
+            "title": "foxglove.FrameTransforms",
+            "type": "object",
+            "properties": { "transforms": arr(json!({
+                "type": "object",
+                "properties": {
+                    "timestamp": time(), "parent_frame_id": { "type": "string" }, "child_frame_id": { "type": "string" },
+                    "translation": vec3(), "rotation": quat(),
+                }
+            })) }
+        })
+    }
+
+    /// `foxglove.SceneUpdate`.
+    #[must_use]
+    pub fn scene_update() -> Value {
+        let prim = |extra: Value| {
+            let mut p = json!({ "pose": pose(), "color": color() });
+            if let (Value::Object(a), Value::Object(b)) = (&mut p, extra) {
+                a.extend(b);
+            }
+            json!({ "type": "object", "properties": p })
+        };
+        json!({
+            "title": "foxglove.SceneUpdate",
+            "type": "object",
+            "properties": {
+                "deletions": arr(json!({ "type": "object" })),
+                "entities": arr(json!({
+                    "type": "object",
+                    "properties": {
+                        "timestamp": time(), "frame_id": { "type": "string" }, "id": { "type": "string" },
+                        "lifetime": time(), "frame_locked": { "type": "boolean" },
+                        "metadata": arr(json!({ "type": "object" })),
+                        "arrows": arr(json!({ "type": "object" })),
+                        "cubes": arr(prim(json!({ "size": vec3() }))),
+                        "spheres": arr(prim(json!({ "size": vec3() }))),
+                        "cylinders": arr(prim(json!({ "size": vec3(), "bottom_scale": num(), "top_scale": num() }))),
+                        "lines": arr(json!({ "type": "object", "properties": {
+                            "type": { "type": "integer" }, "pose": pose(), "thickness": num(),
+                            "scale_invariant": { "type": "boolean" }, "points": arr(vec3()), "color": color(),
+                            "colors": arr(color()), "indices": arr(json!({ "type": "integer" })) } })),
+                        "triangles": arr(json!({ "type": "object", "properties": {
+                            "pose": pose(), "points": arr(vec3()), "color": color(), "colors": arr(color()),
+                            "indices": arr(json!({ "type": "integer" })) } })),
+                        "texts": arr(json!({ "type": "object" })),
+                        "models": arr(json!({ "type": "object" })),
+                    }
+                }))
+            }
+        })
+    }
+
+    /// `foxglove.Log`.
+    #[must_use]
+    pub fn log() -> Value {
+        json!({
+            "title": "foxglove.Log",
+            "type": "object",
+            "properties": {
+                "timestamp": time(), "level": { "type": "integer" }, "message": { "type": "string" },
+                "name": { "type": "string" }, "file": { "type": "string" }, "line": { "type": "integer" },
+            }
+        })
+    }
+}

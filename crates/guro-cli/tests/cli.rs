@@ -1,0 +1,111 @@
+//! The `guro` binary end to end: output contracts and bad input.
+
+use assert_cmd::Command;
+
+fn guro() -> Command {
+    Command::cargo_bin("guro").unwrap()
+}
+
+fn last_json(out: &[u8]) -> serde_json::Value {
+    let text = String::from_utf8_lossy(out);
+    let line = text.lines().last().expect("no output");
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
+}
+
+#[test]
+fn tasks_lists_all_four() {
+    let out = guro().args(["tasks", "--json"]).assert().success().get_output().stdout.clone();
+    let v = last_json(&out);
+    let names: Vec<_> = v["tasks"].as_array().unwrap().iter().map(|t| t["name"].as_str().unwrap().to_string()).collect();
+    assert_eq!(names, ["flat", "uneven", "stairs", "incline"]);
+}
+
+#[test]
+fn sim_json_has_the_episode_metrics() {
+    let out = guro().args(["sim", "--task", "stairs", "--seconds", "1", "--seed", "3", "--json"]).assert().success().get_output().stdout.clone();
+    let v = last_json(&out);
+    for key in ["task", "seed", "return", "mean_reward", "progress_m", "success", "fell", "length"] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["length"], 50);
+    assert_eq!(v["fell"], false);
+}
+
+#[test]
+fn sim_is_deterministic_for_a_seed() {
+    let run = || last_json(&guro().args(["sim", "--task", "uneven", "--seconds", "2", "--seed", "5", "--policy", "random", "--json"]).assert().success().get_output().stdout.clone());
+    let (a, b) = (run(), run());
+    assert_eq!(a["return"], b["return"]);
+    assert_eq!(a["progress_m"], b["progress_m"]);
+}
+
+#[test]
+fn zero_policy_collapses() {
+    let v = last_json(&guro().args(["sim", "--task", "flat", "--policy", "zero", "--json"]).assert().success().get_output().stdout.clone());
+    assert_eq!(v["fell"], true);
+}
+
+#[test]
+fn unknown_task_lists_the_valid_tasks() {
+    let out = guro().args(["sim", "--task", "moon"]).assert().failure().get_output().stderr.clone();
+    let err = String::from_utf8_lossy(&out);
+    assert!(err.contains("unknown task 'moon'") && err.contains("flat, uneven, stairs, incline"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_seconds_and_policy_are_clap_errors() {
+    for bad in ["-1", "nan", "0", "abc", "inf"] {
+        let out = guro().args(["sim", "--task", "flat", "--seconds", bad]).assert().code(2).get_output().stderr.clone();
+        let err = String::from_utf8_lossy(&out);
+        assert!(err.contains("--seconds"), "{bad}: {err}");
+    }
+    let out = guro().args(["sim", "--task", "flat", "--policy", "dance"]).assert().code(2).get_output().stderr.clone();
+    let err = String::from_utf8_lossy(&out);
+    assert!(err.contains("stand") && err.contains("random"), "{err}");
+}
+
+#[test]
+fn unwritable_log_path_fails_before_running_and_leaves_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("no/such/dir/run.mcap");
+    let out = guro().args(["sim", "--task", "flat", "--log"]).arg(&target).assert().failure().get_output().clone();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("run.mcap"), "{err}");
+    assert!(out.stdout.is_empty(), "it simulated before failing: {}", String::from_utf8_lossy(&out.stdout));
+    assert!(!target.exists());
+    // a directory as the log path
+    let out = guro().args(["sim", "--task", "flat", "--log"]).arg(dir.path()).assert().failure().get_output().stderr.clone();
+    assert!(String::from_utf8_lossy(&out).contains("directory"));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "left files behind");
+}
+
+#[test]
+fn malformed_robot_file_is_named_with_mujocos_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad_robot.xml");
+    std::fs::write(&bad, "<mujoco><worldbody><geom type='sphere' size='oops'/></worldbody>").unwrap();
+    let out = guro().args(["sim", "--task", "flat", "--robot"]).arg(&bad).assert().failure().get_output().stderr.clone();
+    let err = String::from_utf8_lossy(&out);
+    assert!(err.contains("bad_robot.xml") && err.contains("MuJoCo"), "{err}");
+    let missing = dir.path().join("nope.xml");
+    let out = guro().args(["sim", "--task", "flat", "--robot"]).arg(&missing).assert().failure().get_output().stderr.clone();
+    assert!(String::from_utf8_lossy(&out).contains("nope.xml"));
+}
+
+#[test]
+fn bench_sim_reports_both_throughputs() {
+    let out = guro()
+        .args(["bench", "sim", "--task", "flat", "--worlds", "2", "--threads", "1", "--seconds", "0.2", "--repeats", "1", "--json"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v = last_json(&out);
+    for key in ["task", "worlds", "threads", "physics_steps_per_sec", "raw_physics_steps_per_sec"] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert!(v["physics_steps_per_sec"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["threads"], 1);
+}
