@@ -157,12 +157,20 @@ impl Worlds {
         self.check(actions)?;
         let task = self.task.as_ref();
         let (act_dim, obs_dim) = (task.act_dim(), task.obs_dim());
+        // One contiguous block of worlds per thread: a single task per thread per control
+        // step keeps the scheduling overhead off the physics (the result does not depend on
+        // the split: each world only touches its own state).
+        let per = self.worlds.len().div_ceil(rayon::current_num_threads()).max(1);
         self.worlds
-            .par_iter_mut()
-            .zip(actions.par_chunks(act_dim))
-            .zip(self.obs.par_chunks_mut(obs_dim))
-            .zip(self.outcomes.par_iter_mut())
-            .for_each(|(((w, a), o), out)| *out = w.step(task, a, o));
+            .par_chunks_mut(per)
+            .zip(actions.par_chunks(per * act_dim))
+            .zip(self.obs.par_chunks_mut(per * obs_dim))
+            .zip(self.outcomes.par_chunks_mut(per))
+            .for_each(|(((ws, a), o), outs)| {
+                for (((w, a), o), out) in ws.iter_mut().zip(a.chunks(act_dim)).zip(o.chunks_mut(obs_dim)).zip(outs) {
+                    *out = w.step(task, a, o);
+                }
+            });
         self.collect();
         Ok(())
     }

@@ -33,6 +33,10 @@ pub struct BenchSimReport {
     pub physics_steps_per_sec_per_thread: f64,
     /// Control steps per second (all worlds).
     pub control_steps_per_sec: f64,
+    /// Median pipeline physics steps per second on one thread, measured in the same run.
+    pub physics_steps_per_sec_1thread: f64,
+    /// physics_steps_per_sec / physics_steps_per_sec_1thread.
+    pub thread_scaling: f64,
     /// Per-repetition pipeline figures.
     pub pipeline_samples: Vec<f64>,
     /// Per-repetition raw figures.
@@ -48,9 +52,10 @@ pub struct BenchSimReport {
 pub fn run(args: &BenchSimArgs) -> Result<()> {
     let report = measure(args)?;
     let human = format!(
-        "bench sim | task {} | {} worlds | {} threads\npipeline {:>12.0} physics steps/s ({:.0} per thread)\nraw step {:>12.0} physics steps/s\nefficiency {:.3}",
+        "bench sim | task {} | {} worlds | {} threads\npipeline {:>12.0} physics steps/s ({:.0} per thread)\nraw step {:>12.0} physics steps/s\nefficiency {:.3} | 1 thread {:.0} physics steps/s | scaling {:.2}x",
         report.task, report.worlds, report.threads, report.physics_steps_per_sec,
-        report.physics_steps_per_sec_per_thread, report.raw_physics_steps_per_sec, report.pipeline_efficiency
+        report.physics_steps_per_sec_per_thread, report.raw_physics_steps_per_sec, report.pipeline_efficiency,
+        report.physics_steps_per_sec_1thread, report.thread_scaling
     );
     report::emit(&human, &report, args.json)
 }
@@ -63,6 +68,7 @@ pub fn measure(args: &BenchSimArgs) -> Result<BenchSimReport> {
     let task = make_task(&args.task, args.seed)?;
     let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let n = args.worlds as usize;
     let control_steps = (args.seconds / task.ctrl_dt()).round().max(1.0) as usize;
     let substeps = task.substeps();
@@ -74,9 +80,8 @@ pub fn measure(args: &BenchSimArgs) -> Result<BenchSimReport> {
     // The raw loop's worlds: the same initial states and controls, nothing else.
     let mut raw: Vec<Data> = (0..n).map(|i| worlds.world(i).data().clone()).collect();
 
-    let (mut pipe_s, mut raw_s) = (Vec::new(), Vec::new());
-    // one untimed warm-up of each, then the timed repetitions
-    for rep in 0..=args.repeats {
+    let (mut pipe_s, mut raw_s, mut one_s) = (Vec::new(), Vec::new(), Vec::new());
+    let mut pipeline = |pool: &rayon::ThreadPool, worlds: &mut Worlds| -> Result<f64> {
         worlds.restore(&initial)?;
         let t = Instant::now();
         pool.install(|| -> Result<()> {
@@ -85,7 +90,12 @@ pub fn measure(args: &BenchSimArgs) -> Result<BenchSimReport> {
             }
             Ok(())
         })?;
-        let pipe = physics / t.elapsed().as_secs_f64();
+        Ok(physics / t.elapsed().as_secs_f64())
+    };
+    // one untimed warm-up of each, then the timed repetitions, interleaved
+    for rep in 0..=args.repeats {
+        let pipe = pipeline(&pool, &mut worlds)?;
+        let one = if threads > 1 { pipeline(&pool1, &mut worlds)? } else { pipe };
 
         for (d, w) in raw.iter_mut().zip(initial.iter()) {
             guro_sim::state::restore(d, &w.state)?;
@@ -102,10 +112,12 @@ pub fn measure(args: &BenchSimArgs) -> Result<BenchSimReport> {
         if rep > 0 {
             pipe_s.push(pipe);
             raw_s.push(raw_rate);
+            one_s.push(one);
         }
     }
     let p = median(&pipe_s);
     let r = median(&raw_s);
+    let p1 = median(&one_s);
     Ok(BenchSimReport {
         task: task.name().into(),
         worlds: args.worlds,
@@ -115,6 +127,8 @@ pub fn measure(args: &BenchSimArgs) -> Result<BenchSimReport> {
         pipeline_efficiency: p / r,
         physics_steps_per_sec_per_thread: p / threads as f64,
         control_steps_per_sec: p / substeps as f64,
+        physics_steps_per_sec_1thread: p1,
+        thread_scaling: p / p1,
         pipeline_samples: pipe_s,
         raw_samples: raw_s,
         mujoco_version: guro_sim::mujoco_version(),
