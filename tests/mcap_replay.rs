@@ -59,7 +59,7 @@ fn floats(v: &Value) -> Vec<f64> {
 fn replay(task_name: &str, policy: PolicyKind, seconds: f64) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    let task = build_task(task_name, 4, seconds, None).unwrap();
+    let task = build_task(task_name, 4, seconds, None, None).unwrap();
     let meta = RunMeta { command: "sim".into(), task: task_name.into(), seed: 4, config: serde_json::json!({}) };
     let mut log = RunLog::create(&path, &task, &meta).unwrap();
     let metrics = simulate(&task, 4, policy, Some(&mut log)).unwrap();

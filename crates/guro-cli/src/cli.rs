@@ -24,6 +24,8 @@ pub enum Command {
     Tasks(TasksArgs),
     /// Run the plain simulation with a scripted policy and print the episode metrics.
     Sim(SimArgs),
+    /// Run MPPI alone on the real simulation and print the episode metrics and timing.
+    Mpc(MpcArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -49,6 +51,10 @@ pub struct SimArgs {
     /// Seed of the reset distribution, the terrain and the random policy.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// TOML file overriding any field of the task's configuration (terrain, command, cost
+    /// weights, ...; see guro_sim::LocomotionConfig).
+    #[arg(long, value_name = "FILE.toml")]
+    pub task_config: Option<PathBuf>,
     /// Scripted policy.
     #[arg(long, value_enum, default_value_t = PolicyKind::Stand)]
     pub policy: PolicyKind,
@@ -68,6 +74,98 @@ pub struct SimArgs {
 pub enum BenchCommand {
     /// Worlds pipeline throughput against a bare mujoco-rs step() loop on the same model.
     Sim(BenchSimArgs),
+    /// MPPI plan latency and sample-rollout throughput.
+    Mpc(BenchMpcArgs),
+}
+
+/// MPPI settings on the command line; unset flags keep the defaults of `guro_mpc::MppiConfig`
+/// (or of `--config`).
+#[derive(Debug, Args, Clone, Default)]
+pub struct MppiFlags {
+    /// TOML file with MPPI settings (any field of guro_mpc::MppiConfig).
+    #[arg(long, value_name = "FILE.toml")]
+    pub mpc_config: Option<PathBuf>,
+    /// Sampled sequences per control step (K).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Horizon in control steps (T).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Refinement iterations per control step.
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Spline knots over the horizon.
+    #[arg(long)]
+    pub knots: Option<usize>,
+    /// Exploration noise std (action units).
+    #[arg(long, allow_hyphen_values = true)]
+    pub noise: Option<f64>,
+    /// Temperature λ.
+    #[arg(long, allow_hyphen_values = true)]
+    pub temperature: Option<f64>,
+    /// Process noise std of the planning model (0 = off).
+    #[arg(long, allow_hyphen_values = true)]
+    pub process_noise: Option<f64>,
+    /// Planner physics timestep (s).
+    #[arg(long, allow_hyphen_values = true)]
+    pub planner_dt: Option<f64>,
+}
+
+/// `guro mpc`.
+#[derive(Debug, Args)]
+pub struct MpcArgs {
+    /// Task to run (see `guro tasks`).
+    #[arg(long)]
+    pub task: String,
+    /// Episode length in simulated seconds (ends earlier on a fall).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds, allow_hyphen_values = true)]
+    pub seconds: f64,
+    /// Seed of the reset, the terrain and the planner's noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// TOML file overriding any field of the task's configuration (terrain, command, cost
+    /// weights, ...; see guro_sim::LocomotionConfig).
+    #[arg(long, value_name = "FILE.toml")]
+    pub task_config: Option<PathBuf>,
+    /// Planner settings.
+    #[command(flatten)]
+    pub mppi: MppiFlags,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
+    pub threads: Option<u64>,
+    /// Write an MCAP log (with /mpc/plan and the planned base path in /scene).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub log: Option<PathBuf>,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `guro bench mpc`.
+#[derive(Debug, Args)]
+pub struct BenchMpcArgs {
+    /// Task to benchmark.
+    #[arg(long, default_value = "flat")]
+    pub task: String,
+    /// Control steps to time (the robot is driven by the planner meanwhile).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub steps: u64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// TOML file overriding any field of the task's configuration (terrain, command, cost
+    /// weights, ...; see guro_sim::LocomotionConfig).
+    #[arg(long, value_name = "FILE.toml")]
+    pub task_config: Option<PathBuf>,
+    /// Planner settings.
+    #[command(flatten)]
+    pub mppi: MppiFlags,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
+    pub threads: Option<u64>,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `guro bench sim`.

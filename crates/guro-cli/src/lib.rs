@@ -7,12 +7,15 @@
 //! ```text
 //! guro tasks
 //! guro sim --task incline --seconds 10 --seed 0 --policy stand --log run.mcap --json
+//! guro mpc --task flat --seconds 10 --seed 0 --log mpc.mcap --json
 //! guro bench sim --task flat --worlds 8 --json
+//! guro bench mpc --task flat --json
 //! ```
 #![warn(missing_docs)]
 
 pub mod cli;
 pub mod commands;
+pub mod config;
 pub mod mcap_log;
 pub mod policy;
 pub mod report;
@@ -27,6 +30,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Tasks(a) => commands::tasks::run(&a),
         Command::Sim(a) => commands::sim::run(&a),
+        Command::Mpc(a) => commands::mpc::run(&a),
         Command::Bench(BenchCommand::Sim(a)) => commands::bench_sim::run(&a),
+        Command::Bench(BenchCommand::Mpc(a)) => commands::bench_mpc::run(&a),
     }
 }

@@ -288,6 +288,14 @@ impl RunLog {
         self.write_raw(self.ch.tf, t_ns, &json!({ "transforms": transforms }))
     }
 
+    /// Writes a `foxglove.SceneUpdate` on `/scene` (e.g. a planned path).
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn scene_update(&mut self, t_ns: u64, update: &Value) -> Result<()> {
+        self.write_raw(self.ch.scene, t_ns, update)
+    }
+
     /// Writes per-episode metrics on `/episode`.
     ///
     /// # Errors

@@ -81,7 +81,7 @@ pub fn measure(args: &BenchSimArgs) -> Result<BenchSimReport> {
     let mut raw: Vec<Data> = (0..n).map(|i| worlds.world(i).data().clone()).collect();
 
     let (mut pipe_s, mut raw_s, mut one_s) = (Vec::new(), Vec::new(), Vec::new());
-    let mut pipeline = |pool: &rayon::ThreadPool, worlds: &mut Worlds| -> Result<f64> {
+    let pipeline = |pool: &rayon::ThreadPool, worlds: &mut Worlds| -> Result<f64> {
         worlds.restore(&initial)?;
         let t = Instant::now();
         pool.install(|| -> Result<()> {

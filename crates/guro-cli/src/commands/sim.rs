@@ -37,12 +37,22 @@ pub struct SimReport {
     pub log: Option<String>,
 }
 
-/// Builds the task for `guro sim` and friends: preset, optional custom robot, episode length.
+/// Builds the task for `guro sim` and friends: preset, optional TOML overrides of any
+/// `LocomotionConfig` field, optional custom robot, episode length.
 ///
 /// # Errors
 /// Unknown task, unreadable or malformed robot file.
-pub fn build_task(name: &str, seed: u64, seconds: f64, robot: Option<&std::path::Path>) -> Result<LocomotionTask> {
+pub fn build_task(
+    name: &str,
+    seed: u64,
+    seconds: f64,
+    robot: Option<&std::path::Path>,
+    task_config: Option<&std::path::Path>,
+) -> Result<LocomotionTask> {
     let mut cfg = LocomotionConfig::preset(name, seed)?;
+    if let Some(path) = task_config {
+        cfg = crate::config::overlay_file(&cfg, path)?;
+    }
     cfg.episode_seconds = seconds;
     let source = robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf()));
     Ok(LocomotionTask::new(cfg, &source)?)
@@ -53,7 +63,7 @@ pub fn build_task(name: &str, seed: u64, seconds: f64, robot: Option<&std::path:
 /// # Errors
 /// Bad task or robot, unwritable log path (checked before simulating), I/O errors.
 pub fn run(args: &SimArgs) -> Result<()> {
-    let mut task = build_task(&args.task, args.seed, args.seconds, args.robot.as_deref())?;
+    let mut task = build_task(&args.task, args.seed, args.seconds, args.robot.as_deref(), args.task_config.as_deref())?;
     if args.policy == PolicyKind::Zero {
         let model = task.model_mut().context("model is shared")?;
         model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ACTUATION as i32;

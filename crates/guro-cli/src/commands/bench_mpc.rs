@@ -1,0 +1,115 @@
+//! `guro bench mpc`: plan latency and the throughput of the sample rollouts.
+//!
+//! The planner drives the robot for `--steps` control steps; every plan is timed. The
+//! rollout throughput (planning-model physics steps per second of planning) is set against a
+//! bare `step()` loop on the planning model, on the same threads, in the same run.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use guro_mpc::Mppi;
+use guro_sim::{Data, Task, World, new_data};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::cli::BenchMpcArgs;
+use crate::commands::mpc::mppi_config;
+use crate::report::{self, median, percentile};
+
+/// What `guro bench mpc --json` prints.
+#[derive(Debug, Serialize)]
+pub struct BenchMpcReport {
+    /// Task.
+    pub task: String,
+    /// Threads.
+    pub threads: usize,
+    /// Samples K.
+    pub samples: usize,
+    /// Horizon T.
+    pub horizon: usize,
+    /// Iterations.
+    pub iterations: usize,
+    /// Planner physics steps per control step.
+    pub planner_substeps: usize,
+    /// Median plan time (ms).
+    pub plan_ms_median: f64,
+    /// 95th percentile plan time (ms).
+    pub plan_ms_p95: f64,
+    /// ctrl_dt / median plan time.
+    pub realtime_factor: f64,
+    /// Planning-model physics steps per second of planning.
+    pub rollout_steps_per_sec: f64,
+    /// A bare `step()` loop on the planning model, same threads, same run.
+    pub raw_steps_per_sec: f64,
+    /// rollout / raw.
+    pub rollout_efficiency: f64,
+}
+
+/// Runs `guro bench mpc`.
+///
+/// # Errors
+/// Bad task or settings.
+pub fn run(args: &BenchMpcArgs) -> Result<()> {
+    let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let cfg = mppi_config(&args.mppi, args.seed)?;
+    let task = Arc::new(crate::commands::sim::build_task(&args.task, args.seed, 1e5, None, args.task_config.as_deref())?);
+    let report = pool.install(|| -> Result<BenchMpcReport> {
+        let mut mppi = Mppi::new(task.clone(), cfg.clone())?;
+        let mut world = World::new(task.as_ref(), args.seed, 0);
+        let (mut ms, mut steps, mut secs) = (Vec::new(), 0u64, 0.0);
+        for i in 0..=args.steps {
+            let t0 = Instant::now();
+            let plan = mppi.plan(world.data(), world.last_action())?;
+            let dt = t0.elapsed().as_secs_f64();
+            if i > 0 {
+                ms.push(dt * 1e3);
+                steps += plan.physics_steps;
+                secs += dt;
+            }
+            let a = plan.action.clone();
+            if world.step_no_reset(task.as_ref(), &a).done {
+                world.reset(task.as_ref());
+                mppi.reset();
+            }
+        }
+        // bare step() on the planning model from the same final state, same total work per thread
+        let mut datas: Vec<Data> = (0..threads).map(|_| new_data(mppi.model())).collect();
+        let mut s = Vec::new();
+        guro_sim::state::capture(world.data(), &mut s);
+        for d in &mut datas {
+            guro_sim::state::restore(d, &s)?;
+        }
+        let per = (steps as usize / threads).max(1);
+        let t0 = Instant::now();
+        datas.par_iter_mut().for_each(|d| {
+            for _ in 0..per {
+                d.step();
+            }
+        });
+        let raw = (per * threads) as f64 / t0.elapsed().as_secs_f64();
+        let rollout = steps as f64 / secs;
+        let med = median(&ms);
+        Ok(BenchMpcReport {
+            task: task.name().into(),
+            threads,
+            samples: cfg.samples,
+            horizon: cfg.horizon,
+            iterations: cfg.iterations,
+            planner_substeps: mppi.substeps(),
+            plan_ms_median: med,
+            plan_ms_p95: percentile(&ms, 95),
+            realtime_factor: task.ctrl_dt() * 1e3 / med,
+            rollout_steps_per_sec: rollout,
+            raw_steps_per_sec: raw,
+            rollout_efficiency: rollout / raw,
+        })
+    })?;
+    let human = format!(
+        "bench mpc | {} | K {} T {} I {} | {} threads\nplan {:.2} ms median, {:.2} ms p95, realtime factor {:.2}\nrollouts {:.0} steps/s vs raw step() {:.0} steps/s ({:.3})",
+        report.task, report.samples, report.horizon, report.iterations, report.threads, report.plan_ms_median,
+        report.plan_ms_p95, report.realtime_factor, report.rollout_steps_per_sec, report.raw_steps_per_sec, report.rollout_efficiency
+    );
+    report::emit(&human, &report, args.json)
+}

@@ -1,0 +1,222 @@
+//! `guro mpc`: MPPI alone drives the robot on the real simulation.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use guro_mpc::{Mppi, MppiConfig, Plan};
+use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use serde::Serialize;
+use serde_json::{Value, json};
+
+use crate::cli::{MppiFlags, MpcArgs};
+use crate::mcap_log::{Level, RunLog, RunMeta, ns};
+use crate::report::{self, median, percentile};
+
+/// What `guro mpc --json` prints.
+#[derive(Debug, Serialize)]
+pub struct MpcReport {
+    /// Task.
+    pub task: String,
+    /// Seed.
+    pub seed: u64,
+    /// Requested episode length (s).
+    pub seconds: f64,
+    /// Episode metrics.
+    #[serde(flatten)]
+    pub metrics: EpisodeMetrics,
+    /// Mean forward velocity over the episode: progress / simulated time (m/s).
+    pub mean_vx: f64,
+    /// Median planning time per control step (ms).
+    pub plan_ms_median: f64,
+    /// 95th percentile planning time (ms).
+    pub plan_ms_p95: f64,
+    /// ctrl_dt / median planning time.
+    pub realtime_factor: f64,
+    /// Samples K.
+    pub samples: usize,
+    /// Horizon T.
+    pub horizon: usize,
+    /// Refinement iterations.
+    pub iterations: usize,
+    /// Threads.
+    pub threads: usize,
+    /// Real-simulation physics steps.
+    pub env_steps: u64,
+    /// Planning-model physics steps.
+    pub planner_steps: u64,
+    /// Wall-clock time (s).
+    pub wall_s: f64,
+    /// The MCAP log, if written.
+    pub log: Option<String>,
+}
+
+/// Resolves the MPPI configuration: defaults, then `--mpc-config`, then flags.
+///
+/// # Errors
+/// Unreadable or malformed TOML (naming the file and key), invalid values.
+pub fn mppi_config(flags: &MppiFlags, seed: u64) -> Result<MppiConfig> {
+    let mut cfg = match &flags.mpc_config {
+        Some(path) => crate::config::overlay_file(&MppiConfig::default(), path)?,
+        None => MppiConfig::default(),
+    };
+    cfg.seed = seed;
+    let set = |dst: &mut usize, v: Option<usize>| {
+        if let Some(v) = v {
+            *dst = v;
+        }
+    };
+    set(&mut cfg.samples, flags.samples);
+    set(&mut cfg.horizon, flags.horizon);
+    set(&mut cfg.iterations, flags.iterations);
+    set(&mut cfg.knots, flags.knots);
+    if let Some(v) = flags.noise {
+        cfg.noise_std = v;
+    }
+    if let Some(v) = flags.temperature {
+        cfg.temperature = v;
+    }
+    if let Some(v) = flags.process_noise {
+        cfg.process_noise = v;
+    }
+    if let Some(v) = flags.planner_dt {
+        cfg.planner_dt = Some(v);
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// Runs `guro mpc`.
+///
+/// # Errors
+/// Bad task or settings, unwritable log path (checked before running), I/O errors.
+pub fn run(args: &MpcArgs) -> Result<()> {
+    let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let cfg = mppi_config(&args.mppi, args.seed)?;
+    let task = Arc::new(crate::commands::sim::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?);
+    let meta = RunMeta {
+        command: "mpc".into(),
+        task: task.name().into(),
+        seed: args.seed,
+        config: json!({ "task": task.config(), "mppi": cfg, "seconds": args.seconds, "threads": threads }),
+    };
+    let mut log = match &args.log {
+        Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),
+        None => None,
+    };
+    let start = Instant::now();
+    let (metrics, plan_ms, planner_steps) = pool.install(|| drive(&task, cfg.clone(), args.seed, log.as_mut()))?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let log_path = match log {
+        Some(l) => Some(l.finish()?.display().to_string()),
+        None => None,
+    };
+    let sim_s = metrics.length as f64 * task.ctrl_dt();
+    let med = median(&plan_ms);
+    let report = MpcReport {
+        task: task.name().into(),
+        seed: args.seed,
+        seconds: args.seconds,
+        metrics,
+        mean_vx: if sim_s > 0.0 { metrics.progress_m / sim_s } else { 0.0 },
+        plan_ms_median: med,
+        plan_ms_p95: percentile(&plan_ms, 95),
+        realtime_factor: task.ctrl_dt() * 1e3 / med,
+        samples: cfg.samples,
+        horizon: cfg.horizon,
+        iterations: cfg.iterations,
+        threads,
+        env_steps: (metrics.length * task.substeps()) as u64,
+        planner_steps,
+        wall_s,
+        log: log_path,
+    };
+    let human = format!(
+        "mpc | {} seed {} | K {} T {} I {} | {} threads\nprogress {:.2} m  mean vx {:.3} m/s  success {}  fell {}  mean reward {:.4}  length {}\nplan {:.2} ms median, {:.2} ms p95  realtime factor {:.2}{}",
+        report.task, report.seed, report.samples, report.horizon, report.iterations, threads,
+        metrics.progress_m, report.mean_vx, metrics.success, metrics.fell, metrics.mean_reward, metrics.length,
+        report.plan_ms_median, report.plan_ms_p95, report.realtime_factor,
+        report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
+    );
+    report::emit(&human, &report, args.json)
+}
+
+/// One episode of MPPI on the real simulation. Returns the metrics, the planning time of every
+/// control step (ms) and the planning-model physics steps.
+///
+/// # Errors
+/// Planner or log errors.
+pub fn drive(task: &Arc<LocomotionTask>, cfg: MppiConfig, seed: u64, mut log: Option<&mut RunLog>) -> Result<(EpisodeMetrics, Vec<f64>, u64)> {
+    let mut mppi = Mppi::new(task.clone(), cfg)?;
+    let mut world = World::new(task.as_ref(), seed, 0);
+    let mut plan_ms = Vec::with_capacity(task.max_steps());
+    let mut state = Vec::new();
+    let mut planner_steps = 0;
+    if let Some(l) = log.as_deref_mut() {
+        l.add_topic("/mpc/plan", "guro.MpcPlan", &crate::mcap_log::schemas::object("guro.MpcPlan"))?;
+        l.log(0, Level::Info, &format!("guro mpc: task {} seed {seed}", task.name()))?;
+    }
+    loop {
+        let t0 = Instant::now();
+        let plan = mppi.plan(world.data(), world.last_action())?;
+        plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        planner_steps += plan.physics_steps;
+        let action = plan.action.clone();
+        let t_ns = ns(world.data().time());
+        if let Some(l) = log.as_deref_mut() {
+            guro_sim::state::capture(world.data(), &mut state);
+            task.apply_action(world.data_mut(), &action);
+            let ctrl = world.data().ctrl().to_vec();
+            l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0 }))?;
+            log_plan(l, t_ns, plan, world.episode_step())?;
+        }
+        let out = world.step_no_reset(task.as_ref(), &action);
+        if let Some(m) = out.finished {
+            if let Some(l) = log.as_deref_mut() {
+                let t_ns = ns(world.data().time());
+                guro_sim::state::capture(world.data(), &mut state);
+                let ctrl = world.data().ctrl().to_vec();
+                l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0, "final": true }))?;
+                l.episode(t_ns, 0, &m, json!({ "task": task.name(), "seed": seed, "controller": "mppi" }))?;
+                l.log(t_ns, if m.fell { Level::Warning } else { Level::Info }, &format!("episode ended: {m:?}"))?;
+            }
+            return Ok((m, plan_ms, planner_steps));
+        }
+    }
+}
+
+/// `/mpc/plan` and the planned base path as a line in `/scene`.
+fn log_plan(l: &mut RunLog, t_ns: u64, plan: &Plan, step: usize) -> Result<()> {
+    l.write(
+        "/mpc/plan",
+        t_ns,
+        &json!({
+            "step": step,
+            "action": plan.action,
+            "actions": plan.actions,
+            "costs": plan.costs,
+            "base_path": plan.base_path,
+            "iterations": plan.iterations,
+            "physics_steps": plan.physics_steps,
+        }),
+    )?;
+    let points: Vec<Value> = plan.base_path.chunks(3).map(|p| json!({ "x": p[0], "y": p[1], "z": p[2] })).collect();
+    let t = json!({ "sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000 });
+    l.scene_update(
+        t_ns,
+        &json!({
+            "deletions": [],
+            "entities": [{
+                "timestamp": t, "frame_id": "world", "id": "mpc/base_path",
+                "lifetime": { "sec": 0, "nsec": 0 }, "frame_locked": false, "metadata": [],
+                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
+                "lines": [{
+                    "type": 0, "pose": { "position": { "x": 0, "y": 0, "z": 0 }, "orientation": { "x": 0, "y": 0, "z": 0, "w": 1 } },
+                    "thickness": 0.01, "scale_invariant": false, "points": points,
+                    "color": { "r": 0.1, "g": 0.8, "b": 0.3, "a": 1.0 }, "colors": [], "indices": [],
+                }],
+            }],
+        }),
+    )
+}

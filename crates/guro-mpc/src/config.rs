@@ -1,0 +1,123 @@
+//! MPPI settings, with their defaults and validation.
+
+use serde::{Deserialize, Serialize};
+
+use crate::MpcError;
+
+/// How the exploration noise is interpolated between knots over the horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Piecewise constant (each knot holds until the next).
+    Zero,
+    /// Piecewise linear.
+    Linear,
+    /// Cubic Hermite (Catmull–Rom tangents), as MJPC's cubic splines.
+    Cubic,
+}
+
+/// MPPI configuration. Defaults in brackets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MppiConfig {
+    /// Sampled control sequences per iteration, the nominal included [64].
+    pub samples: usize,
+    /// Horizon in control steps [25, the paper's value].
+    pub horizon: usize,
+    /// Spline knots of the exploration noise over the horizon [4].
+    pub knots: usize,
+    /// Interpolation between knots [cubic].
+    pub interpolation: Interpolation,
+    /// Exploration noise standard deviation σ, in action units [0.15].
+    pub noise_std: f64,
+    /// Temperature λ of the importance weights exp(−(S − S_min)/λ) [0.1].
+    pub temperature: f64,
+    /// Multiply λ by the spread of the sample costs, median − best (a scale-free temperature,
+    /// robust to a few catastrophic samples) [true].
+    pub normalize_temperature: bool,
+    /// Refinement iterations per control step [1]; iteration i uses σ·anneal^i (DIAL-MPC).
+    pub iterations: usize,
+    /// Noise factor between refinement iterations [0.5].
+    pub anneal: f64,
+    /// Standard deviation of the process noise added to every qpos/qvel dimension of the
+    /// planning model after each control step [0.01, the paper's model uncertainty; 0 = off].
+    pub process_noise: f64,
+    /// Physics timestep of the planning model (s) [0.01: two physics steps per control step; 0.02 is unstable with the AlienGo servos];
+    /// `None` = the simulation's own timestep.
+    pub planner_dt: Option<f64>,
+    /// Constraint-solver iterations of the planning model [4] (`None`: the model's own).
+    pub planner_solver_iterations: Option<usize>,
+    /// Seed of the sampling and process noise [0].
+    pub seed: u64,
+}
+
+impl Default for MppiConfig {
+    fn default() -> Self {
+        Self {
+            samples: 64,
+            horizon: 25,
+            knots: 4,
+            interpolation: Interpolation::Cubic,
+            noise_std: 0.15,
+            temperature: 0.1,
+            normalize_temperature: true,
+            iterations: 1,
+            anneal: 0.5,
+            process_noise: 0.01,
+            planner_dt: Some(0.01),
+            planner_solver_iterations: Some(4),
+            seed: 0,
+        }
+    }
+}
+
+impl MppiConfig {
+    /// Checks every value.
+    ///
+    /// # Errors
+    /// [`MpcError::InvalidConfig`] naming the field and what was expected.
+    ///
+    /// # Example
+    /// ```
+    /// let mut c = guro_mpc::MppiConfig::default();
+    /// assert!(c.validate().is_ok());
+    /// c.samples = 0;
+    /// assert!(c.validate().unwrap_err().to_string().contains("samples"));
+    /// ```
+    pub fn validate(&self) -> Result<(), MpcError> {
+        let bad = |field: &str, expected: &str| Err(MpcError::InvalidConfig { field: field.into(), expected: expected.into() });
+        if self.samples < 1 {
+            return bad("samples", "at least 1");
+        }
+        if self.horizon < 1 {
+            return bad("horizon", "at least 1 control step");
+        }
+        if self.knots < 1 || self.knots > self.horizon.max(1) {
+            return bad("knots", "between 1 and the horizon");
+        }
+        if !(self.noise_std.is_finite() && self.noise_std >= 0.0) {
+            return bad("noise_std", "a finite value ≥ 0");
+        }
+        if !(self.temperature.is_finite() && self.temperature > 0.0) {
+            return bad("temperature", "a finite value > 0");
+        }
+        if self.iterations < 1 {
+            return bad("iterations", "at least 1");
+        }
+        if !(self.anneal.is_finite() && self.anneal > 0.0 && self.anneal <= 1.0) {
+            return bad("anneal", "a factor in (0, 1]");
+        }
+        if !(self.process_noise.is_finite() && self.process_noise >= 0.0) {
+            return bad("process_noise", "a finite value ≥ 0");
+        }
+        if let Some(dt) = self.planner_dt {
+            if !(dt.is_finite() && dt > 0.0) {
+                return bad("planner_dt", "a finite timestep > 0 s");
+            }
+        }
+        if self.planner_solver_iterations == Some(0) {
+            return bad("planner_solver_iterations", "at least 1");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,59 @@
+//! # guro-mpc — MPPI for guro-sim tasks
+//!
+//! Information-theoretic model predictive path integral control (Williams et al. 2017) on
+//! the full MuJoCo model: the behaviour policy of GuRO. Every control step, [`Mppi::plan`]
+//! returns the action to apply *and* the predicted locally optimal trajectory (actions,
+//! states, observations, stage costs) that the Decision Transformer learns from.
+//!
+//! The planner sees only `&dyn Task` (MJPC's separation): costs are the task's stage cost ℓ
+//! (the negative reward) plus its terminal cost. See [`mppi`] for the algorithm and
+//! [`MppiConfig`] for the settings and defaults.
+//!
+//! # Example
+//! ```
+//! use guro_mpc::{Mppi, MppiConfig};
+//! use guro_sim::{make_task, Task, World};
+//!
+//! let task = make_task("flat", 0)?;
+//! let mut mppi = Mppi::new(task.clone(), MppiConfig { samples: 16, ..Default::default() })?;
+//! let mut world = World::new(task.as_ref(), 0, 0);
+//! for _ in 0..5 {
+//!     let action = mppi.plan(world.data(), world.last_action())?.action.clone();
+//!     world.step_no_reset(task.as_ref(), &action);
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![warn(missing_docs)]
+
+mod config;
+pub mod mppi;
+pub mod spline;
+
+pub use config::{Interpolation, MppiConfig};
+pub use mppi::{IterationStats, Mppi, Plan};
+
+/// Errors of the planner.
+#[derive(Debug, thiserror::Error)]
+pub enum MpcError {
+    /// A configuration value is out of range or not finite.
+    #[error("invalid MPPI setting {field}: expected {expected}")]
+    InvalidConfig {
+        /// The field.
+        field: String,
+        /// What was expected.
+        expected: String,
+    },
+    /// An input has the wrong length.
+    #[error("{name} has length {got}, expected {expected}")]
+    Shape {
+        /// The argument.
+        name: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        got: usize,
+    },
+    /// The planning model could not be made.
+    #[error("cannot build the planning model: {0}")]
+    Model(String),
+}
