@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    guro_cli::report::route_mujoco_messages();
     let cli = guro_cli::cli::Cli::parse();
     match guro_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

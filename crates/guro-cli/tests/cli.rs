@@ -109,3 +109,78 @@ fn bench_sim_reports_both_throughputs() {
     assert!(v["physics_steps_per_sec"].as_f64().unwrap() > 0.0);
     assert_eq!(v["threads"], 1);
 }
+
+#[test]
+fn mpc_json_has_the_episode_metrics_and_timing() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("mpc.mcap");
+    let out = guro()
+        .args(["mpc", "--task", "flat", "--seconds", "0.1", "--samples", "8", "--horizon", "5", "--json", "--log"])
+        .arg(&log)
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v = last_json(&out);
+    for key in [
+        "task", "seconds", "progress_m", "mean_vx", "fell", "success", "mean_reward", "plan_ms_median", "plan_ms_p95",
+        "realtime_factor", "samples", "horizon", "threads",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["samples"], 8);
+    assert_eq!(v["length"], 5);
+    // the log has the plan topic
+    let bytes = std::fs::read(&log).unwrap();
+    let topics: std::collections::BTreeSet<String> =
+        mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
+    assert!(topics.contains("/mpc/plan") && topics.contains("/sim/state") && topics.contains("/scene"), "{topics:?}");
+}
+
+#[test]
+fn mpc_rejects_bad_settings_with_the_field_name() {
+    for (flag, value, field) in [("--samples", "0", "samples"), ("--horizon", "0", "horizon"), ("--noise", "-1", "noise_std"), ("--temperature", "nan", "temperature")] {
+        let out = guro().args(["mpc", "--task", "flat", "--seconds", "0.1", flag, value]).assert().failure().get_output().stderr.clone();
+        let err = String::from_utf8_lossy(&out);
+        assert!(err.contains(field), "{flag} {value}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn task_config_overrides_and_rejects_unknown_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.toml");
+    std::fs::write(&good, "episode_seconds = 0.2\n[terrain]\nfriction = 0.5\n").unwrap();
+    let v = last_json(&guro().args(["sim", "--task", "incline", "--seconds", "0.2", "--json", "--task-config"]).arg(&good).assert().success().get_output().stdout.clone());
+    assert_eq!(v["length"], 10);
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[terrain]\nfrictoin = 0.5\n").unwrap();
+    let out = guro().args(["sim", "--task", "flat", "--task-config"]).arg(&bad).assert().failure().get_output().stderr.clone();
+    let err = String::from_utf8_lossy(&out);
+    assert!(err.contains("terrain.frictoin") && err.contains("bad.toml"), "{err}");
+    let nan = dir.path().join("nan.toml");
+    std::fs::write(&nan, "[cost]\nheight = nan\n").unwrap();
+    let out = guro().args(["sim", "--task", "flat", "--task-config"]).arg(&nan).assert().failure().get_output().stderr.clone();
+    assert!(String::from_utf8_lossy(&out).contains("cost.height"), "{}", String::from_utf8_lossy(&out));
+    let broken = dir.path().join("broken.toml");
+    std::fs::write(&broken, "[cost\n").unwrap();
+    let out = guro().args(["sim", "--task", "flat", "--task-config"]).arg(&broken).assert().failure().get_output().stderr.clone();
+    assert!(String::from_utf8_lossy(&out).contains("broken.toml"));
+}
+
+#[test]
+fn bench_mpc_reports_latency_and_throughput() {
+    let out = guro()
+        .args(["bench", "mpc", "--task", "flat", "--steps", "3", "--samples", "8", "--horizon", "5", "--threads", "1", "--json"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v = last_json(&out);
+    for key in ["plan_ms_median", "plan_ms_p95", "rollout_steps_per_sec", "raw_steps_per_sec", "realtime_factor"] {
+        assert!(v[key].as_f64().unwrap() > 0.0, "{key} in {v}");
+    }
+}

@@ -24,11 +24,12 @@ pub struct MppiConfig {
     pub samples: usize,
     /// Horizon in control steps [25, the paper's value].
     pub horizon: usize,
-    /// Spline knots of the exploration noise over the horizon [4].
+    /// Spline knots of the exploration noise over the horizon [6]; capped at the horizon.
     pub knots: usize,
     /// Interpolation between knots [cubic].
     pub interpolation: Interpolation,
-    /// Exploration noise standard deviation σ, in action units [0.15].
+    /// Exploration noise standard deviation σ, in action units [0.3, i.e. 0.15 rad on the
+    /// joint targets].
     pub noise_std: f64,
     /// Temperature λ of the importance weights exp(−(S − S_min)/λ) [0.1].
     pub temperature: f64,
@@ -39,9 +40,13 @@ pub struct MppiConfig {
     pub iterations: usize,
     /// Noise factor between refinement iterations [0.5].
     pub anneal: f64,
-    /// Standard deviation of the process noise added to every qpos/qvel dimension of the
-    /// planning model after each control step [0.01, the paper's model uncertainty; 0 = off].
+    /// Standard deviation of the process noise added to every qvel dimension of the planning
+    /// model after each control step [0.01, the paper's model uncertainty; 0 = off].
     pub process_noise: f64,
+    /// Also perturb every qpos dimension (integrated on the manifold) [false: with 0.01 per
+    /// control step on positions the samples drift by centimetres over the horizon and the
+    /// planner stops walking — see BENCHMARKS.md].
+    pub process_noise_on_qpos: bool,
     /// Physics timestep of the planning model (s) [0.01: two physics steps per control step; 0.02 is unstable with the AlienGo servos];
     /// `None` = the simulation's own timestep.
     pub planner_dt: Option<f64>,
@@ -56,14 +61,15 @@ impl Default for MppiConfig {
         Self {
             samples: 64,
             horizon: 25,
-            knots: 4,
+            knots: 6,
             interpolation: Interpolation::Cubic,
-            noise_std: 0.15,
+            noise_std: 0.3,
             temperature: 0.1,
             normalize_temperature: true,
             iterations: 1,
             anneal: 0.5,
             process_noise: 0.01,
+            process_noise_on_qpos: false,
             planner_dt: Some(0.01),
             planner_solver_iterations: Some(4),
             seed: 0,
@@ -92,8 +98,8 @@ impl MppiConfig {
         if self.horizon < 1 {
             return bad("horizon", "at least 1 control step");
         }
-        if self.knots < 1 || self.knots > self.horizon.max(1) {
-            return bad("knots", "between 1 and the horizon");
+        if self.knots < 1 {
+            return bad("knots", "at least 1");
         }
         if !(self.noise_std.is_finite() && self.noise_std >= 0.0) {
             return bad("noise_std", "a finite value ≥ 0");

@@ -6,7 +6,7 @@
 //!    a spline through `knots` Gaussian knots of std σ·annealⁱ and δ_0 = 0 (the nominal ā is
 //!    always a sample);
 //! 2. roll each out on the planning model from the current state, adding process noise
-//!    w ~ N(0, σ_w²) to every qpos/qvel dimension after each control step, and score
+//!    w ~ N(0, σ_w²) to every qvel (and optionally qpos) dimension after each control step, and score
 //!    S_k = Σ_t ℓ(s_{t+1}, a_t, a_{t−1}) + φ(s_T);
 //! 3. weight w_k ∝ exp(−(S_k − min S)/λ) (λ scaled by std(S) when normalised) and set
 //!    ā ← Σ_k w_k a_k.
@@ -143,8 +143,9 @@ impl Mppi {
     /// assert_eq!(plan.action.len(), 12);
     /// assert_eq!(plan.costs.len(), 5);
     /// ```
-    pub fn new(task: Arc<dyn Task>, config: MppiConfig) -> Result<Self, MpcError> {
+    pub fn new(task: Arc<dyn Task>, mut config: MppiConfig) -> Result<Self, MpcError> {
         config.validate()?;
+        config.knots = config.knots.min(config.horizon);
         let base = task.model();
         let ctrl_dt = task.ctrl_dt();
         let (model, substeps) = match config.planner_dt {
@@ -316,6 +317,7 @@ impl Mppi {
             });
         // 2. rollouts, one worker per block of samples
         let (task, root, substeps, noise) = (self.task.as_ref(), &self.root, self.substeps, cfg.process_noise);
+        let pos_noise = cfg.process_noise_on_qpos;
         let model = &self.model;
         self.workers
             .par_iter_mut()
@@ -326,7 +328,7 @@ impl Mppi {
                 for (j, (c, seq)) in costs.iter_mut().zip(seqs.chunks(t * a)).enumerate() {
                     let s = block * per + j;
                     let mut rng = (noise > 0.0).then(|| stream(seed, step, it, s, 2));
-                    *c = rollout(task, model, w, root, seq, last_action, substeps, noise, rng.as_mut(), None);
+                    *c = rollout(task, model, w, root, seq, last_action, substeps, noise, pos_noise, rng.as_mut(), None);
                 }
             });
         self.plan.physics_steps += (k * t * self.substeps) as u64;
@@ -384,7 +386,7 @@ impl Mppi {
             observations: &mut p.observations,
             base_path: &mut p.base_path,
         };
-        rollout(self.task.as_ref(), &self.model, &mut self.workers[0], &self.root, &self.nominal, last_action, self.substeps, 0.0, None, Some(rec));
+        rollout(self.task.as_ref(), &self.model, &mut self.workers[0], &self.root, &self.nominal, last_action, self.substeps, 0.0, false, None, Some(rec));
         p.physics_steps += (t * self.substeps) as u64;
         debug_assert_eq!(p.states.len(), (t + 1) * self.nstate);
         debug_assert_eq!(p.observations.len(), (t + 1) * self.obs_dim);
@@ -411,6 +413,7 @@ fn rollout(
     last_action: &[f64],
     substeps: usize,
     noise: f64,
+    position_noise: bool,
     mut rng: Option<&mut SimRng>,
     mut rec: Option<Record<'_>>,
 ) -> f64 {
@@ -428,11 +431,16 @@ fn rollout(
         base_point(&w.data, &mut r.base_path[..3]);
     }
     let mut total = 0.0;
+    let unstable = state::instabilities(&w.data);
     for t in 0..horizon {
         w.action.copy_from_slice(&seq[t * a..(t + 1) * a]);
         task.apply_action(&mut w.data, &w.action);
         for _ in 0..substeps {
             w.data.step();
+        }
+        if rec.is_none() && state::instabilities(&w.data) != unstable {
+            // MuJoCo reset a diverged rollout: its cost is meaningless, give it no weight.
+            return f64::INFINITY;
         }
         if let Some(rng) = rng.as_deref_mut() {
             let qvel = w.data.qvel_mut();
@@ -440,11 +448,13 @@ fn rollout(
                 let n: f64 = StandardNormal.sample(rng);
                 *v += noise * n;
             }
-            for q in w.qpos_noise.iter_mut() {
-                let n: f64 = StandardNormal.sample(rng);
-                *q = noise * n;
+            if position_noise {
+                for q in w.qpos_noise.iter_mut() {
+                    let n: f64 = StandardNormal.sample(rng);
+                    *q = noise * n;
+                }
+                model.integrate_pos(w.data.qpos_mut(), &w.qpos_noise, 1.0);
             }
-            model.integrate_pos(w.data.qpos_mut(), &w.qpos_noise, 1.0);
         }
         let cost = task.stage_cost(&w.data, &w.action, &w.prev);
         w.prev.copy_from_slice(&w.action);

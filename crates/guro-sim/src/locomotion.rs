@@ -74,7 +74,7 @@ impl Default for Command {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CostWeights {
-    /// w_vx, forward-velocity tracking. Default 2.0.
+    /// w_vx, forward-velocity tracking. Default 5.0.
     pub forward_velocity: f64,
     /// w_vy, lateral velocity. Default 1.0.
     pub lateral_velocity: f64,
@@ -92,7 +92,8 @@ pub struct CostWeights {
     pub effort: f64,
     /// w_Δa, action rate. Default 0.05.
     pub action_rate: f64,
-    /// w_gait, foot-height tracking of the trot pattern. Default 20.
+    /// w_gait, foot-height tracking of the trot pattern. Default 60 (weaker gait shaping
+    /// leaves MPPI with 64 samples shuffling in place; see BENCHMARKS.md).
     pub gait: f64,
     /// w_fall, paid in every step that ends in a failure state. Default 50.
     pub fall: f64,
@@ -101,7 +102,7 @@ pub struct CostWeights {
 impl Default for CostWeights {
     fn default() -> Self {
         Self {
-            forward_velocity: 2.0,
+            forward_velocity: 5.0,
             lateral_velocity: 1.0,
             yaw_rate: 0.5,
             height: 20.0,
@@ -110,7 +111,7 @@ impl Default for CostWeights {
             posture: 0.05,
             effort: 0.02,
             action_rate: 0.05,
-            gait: 20.0,
+            gait: 60.0,
             fall: 50.0,
         }
     }

@@ -63,3 +63,19 @@ pub fn restore(data: &mut Data, state: &[f64]) -> Result<()> {
     data.set_state(state, STATE_SPEC)
         .map_err(|_| SimError::StateSize { expected, got: state.len() })
 }
+
+/// How many times MuJoCo has flagged this `MjData` as numerically unstable (NaN/Inf/huge
+/// accelerations, `mjWARN_BADQACC`). MuJoCo resets an unstable `MjData` to the model's
+/// reference pose, so a change in this count means the trajectory broke off.
+///
+/// # Example
+/// ```
+/// use guro_sim::Task;
+/// let task = guro_sim::make_task("flat", 0).unwrap();
+/// let data = guro_sim::new_data(task.model());
+/// assert_eq!(guro_sim::state::instabilities(&data), 0);
+/// ```
+#[must_use]
+pub fn instabilities(data: &Data) -> i32 {
+    data.warning()[MjtWarning::mjWARN_BADQACC as usize].number
+}

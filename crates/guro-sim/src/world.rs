@@ -163,11 +163,13 @@ impl World {
 
     fn advance(&mut self, task: &dyn Task, action: &[f64]) -> (StepOutcome, bool) {
         task.apply_action(&mut self.data, action);
+        let unstable_before = state::instabilities(&self.data);
         for _ in 0..task.substeps() {
             self.data.step();
         }
         let cost = task.stage_cost(&self.data, action, &self.last_action);
-        let fell = task.terminated(&self.data);
+        // A simulation that blew up (and was reset by MuJoCo) ends the episode as a failure.
+        let fell = task.terminated(&self.data) || state::instabilities(&self.data) != unstable_before;
         let n = self.last_action.len();
         self.last_action.copy_from_slice(&action[..n]);
         self.step += 1;
