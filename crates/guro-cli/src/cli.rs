@@ -39,22 +39,30 @@ pub struct TasksArgs {
     pub json: bool,
 }
 
-/// `guro sim`.
-#[derive(Debug, Args)]
-pub struct SimArgs {
+/// The episode to run: task, length, seed, task overrides (shared by `sim` and `mpc`).
+#[derive(Debug, Args, Clone)]
+pub struct EpisodeArgs {
     /// Task to run (see `guro tasks`).
     #[arg(long)]
     pub task: String,
     /// Episode length in simulated seconds (the episode also ends when the robot falls).
     #[arg(long, default_value_t = 10.0, value_parser = parse_seconds, allow_hyphen_values = true)]
     pub seconds: f64,
-    /// Seed of the reset distribution, the terrain and the random policy.
+    /// Seed of the reset distribution, the terrain and the controller's randomness.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// TOML file overriding any field of the task's configuration (terrain, command, cost
     /// weights, ...; see guro_sim::LocomotionConfig).
     #[arg(long, value_name = "FILE.toml")]
     pub task_config: Option<PathBuf>,
+}
+
+/// `guro sim`.
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// The episode.
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
     /// Scripted policy.
     #[arg(long, value_enum, default_value_t = PolicyKind::Stand)]
     pub policy: PolicyKind,
@@ -114,19 +122,9 @@ pub struct MppiFlags {
 /// `guro mpc`.
 #[derive(Debug, Args)]
 pub struct MpcArgs {
-    /// Task to run (see `guro tasks`).
-    #[arg(long)]
-    pub task: String,
-    /// Episode length in simulated seconds (ends earlier on a fall).
-    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds, allow_hyphen_values = true)]
-    pub seconds: f64,
-    /// Seed of the reset, the terrain and the planner's noise.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// TOML file overriding any field of the task's configuration (terrain, command, cost
-    /// weights, ...; see guro_sim::LocomotionConfig).
-    #[arg(long, value_name = "FILE.toml")]
-    pub task_config: Option<PathBuf>,
+    /// The episode.
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
     /// Planner settings.
     #[command(flatten)]
     pub mppi: MppiFlags,

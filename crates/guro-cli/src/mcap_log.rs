@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use guro_sim::mujoco_rs::prelude::*;
-use guro_sim::{Data, EpisodeMetrics, Task};
+use guro_sim::{Data, EpisodeMetrics, Task, World};
 use serde::Serialize;
 use serde_json::{Value, json};
 
@@ -263,6 +263,36 @@ impl RunLog {
         }
         self.write_raw(self.ch.state, t_ns, &msg)?;
         self.tf(t_ns, data)
+    }
+
+    /// Logs the control step `world` is about to take with `action`: its state before the
+    /// step and the control the step will apply (applying `action` to `world`'s controls,
+    /// which the step itself does again, identically). `scratch` holds the state vector.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn control_step(&mut self, task: &dyn Task, world: &mut World, action: &[f64], scratch: &mut Vec<f64>) -> Result<()> {
+        let t_ns = ns(world.data().time());
+        guro_sim::state::capture(world.data(), scratch);
+        task.apply_action(world.data_mut(), action);
+        let ctrl = world.data().ctrl().to_vec();
+        self.sim_state(t_ns, world.data(), scratch, &ctrl, json!({ "step": world.episode_step(), "episode": world.episodes() }))
+    }
+
+    /// Logs the end of an episode: the final state (so the last transition replays too), the
+    /// metrics on `/episode` (with `extra` fields) and a `/log` line.
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn episode_end(&mut self, world: &World, metrics: &EpisodeMetrics, scratch: &mut Vec<f64>, extra: Value) -> Result<()> {
+        let t_ns = ns(world.data().time());
+        guro_sim::state::capture(world.data(), scratch);
+        let ctrl = world.data().ctrl().to_vec();
+        let episode = world.episodes().saturating_sub(1);
+        self.sim_state(t_ns, world.data(), scratch, &ctrl, json!({ "step": world.episode_step(), "episode": episode, "final": true }))?;
+        self.episode(t_ns, episode, metrics, extra)?;
+        let level = if metrics.fell { Level::Warning } else { Level::Info };
+        self.log(t_ns, level, &format!("episode {episode} ended: {metrics:?}"))
     }
 
     /// Writes the world → body transforms of `data` on `/tf`.

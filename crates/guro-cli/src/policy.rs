@@ -33,6 +33,12 @@ impl Policy {
         Self { kind, rng }
     }
 
+    /// Which policy this is.
+    #[must_use]
+    pub fn kind(&self) -> PolicyKind {
+        self.kind
+    }
+
     /// Writes the next action into `out`.
     pub fn act(&mut self, out: &mut [f64]) {
         match self.kind {

@@ -6,6 +6,11 @@ fn guro() -> Command {
     Command::cargo_bin("guro").unwrap()
 }
 
+/// Runs `guro ARGS`, expects success, returns the last stdout line as JSON.
+fn run_json(args: &[&str]) -> serde_json::Value {
+    last_json(&guro().args(args).assert().success().get_output().stdout.clone())
+}
+
 fn last_json(out: &[u8]) -> serde_json::Value {
     let text = String::from_utf8_lossy(out);
     let line = text.lines().last().expect("no output");
@@ -14,16 +19,14 @@ fn last_json(out: &[u8]) -> serde_json::Value {
 
 #[test]
 fn tasks_lists_all_four() {
-    let out = guro().args(["tasks", "--json"]).assert().success().get_output().stdout.clone();
-    let v = last_json(&out);
+    let v = run_json(&["tasks", "--json"]);
     let names: Vec<_> = v["tasks"].as_array().unwrap().iter().map(|t| t["name"].as_str().unwrap().to_string()).collect();
     assert_eq!(names, ["flat", "uneven", "stairs", "incline"]);
 }
 
 #[test]
 fn sim_json_has_the_episode_metrics() {
-    let out = guro().args(["sim", "--task", "stairs", "--seconds", "1", "--seed", "3", "--json"]).assert().success().get_output().stdout.clone();
-    let v = last_json(&out);
+    let v = run_json(&["sim", "--task", "stairs", "--seconds", "1", "--seed", "3", "--json"]);
     for key in ["task", "seed", "return", "mean_reward", "progress_m", "success", "fell", "length"] {
         assert!(v.get(key).is_some(), "missing {key} in {v}");
     }
@@ -33,7 +36,7 @@ fn sim_json_has_the_episode_metrics() {
 
 #[test]
 fn sim_is_deterministic_for_a_seed() {
-    let run = || last_json(&guro().args(["sim", "--task", "uneven", "--seconds", "2", "--seed", "5", "--policy", "random", "--json"]).assert().success().get_output().stdout.clone());
+    let run = || run_json(&["sim", "--task", "uneven", "--seconds", "2", "--seed", "5", "--policy", "random", "--json"]);
     let (a, b) = (run(), run());
     assert_eq!(a["return"], b["return"]);
     assert_eq!(a["progress_m"], b["progress_m"]);
@@ -41,7 +44,7 @@ fn sim_is_deterministic_for_a_seed() {
 
 #[test]
 fn zero_policy_collapses() {
-    let v = last_json(&guro().args(["sim", "--task", "flat", "--policy", "zero", "--json"]).assert().success().get_output().stdout.clone());
+    let v = run_json(&["sim", "--task", "flat", "--policy", "zero", "--json"]);
     assert_eq!(v["fell"], true);
 }
 
@@ -95,14 +98,7 @@ fn malformed_robot_file_is_named_with_mujocos_message() {
 
 #[test]
 fn bench_sim_reports_both_throughputs() {
-    let out = guro()
-        .args(["bench", "sim", "--task", "flat", "--worlds", "2", "--threads", "1", "--seconds", "0.2", "--repeats", "1", "--json"])
-        .assert()
-        .success()
-        .get_output()
-        .stdout
-        .clone();
-    let v = last_json(&out);
+    let v = run_json(&["bench", "sim", "--task", "flat", "--worlds", "2", "--threads", "1", "--seconds", "0.2", "--repeats", "1", "--json"]);
     for key in ["task", "worlds", "threads", "physics_steps_per_sec", "raw_physics_steps_per_sec"] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
@@ -172,14 +168,7 @@ fn task_config_overrides_and_rejects_unknown_keys() {
 
 #[test]
 fn bench_mpc_reports_latency_and_throughput() {
-    let out = guro()
-        .args(["bench", "mpc", "--task", "flat", "--steps", "3", "--samples", "8", "--horizon", "5", "--threads", "1", "--json"])
-        .assert()
-        .success()
-        .get_output()
-        .stdout
-        .clone();
-    let v = last_json(&out);
+    let v = run_json(&["bench", "mpc", "--task", "flat", "--steps", "3", "--samples", "8", "--horizon", "5", "--threads", "1", "--json"]);
     for key in ["plan_ms_median", "plan_ms_p95", "rollout_steps_per_sec", "raw_steps_per_sec", "realtime_factor"] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key} in {v}");
     }

@@ -30,7 +30,7 @@ pub mod mppi;
 pub mod spline;
 
 pub use config::{Interpolation, MppiConfig};
-pub use mppi::{IterationStats, Mppi, Plan};
+pub use mppi::{IterationStats, Mppi, Plan, PlanTimings};
 
 /// Errors of the planner.
 #[derive(Debug, thiserror::Error)]

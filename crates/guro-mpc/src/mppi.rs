@@ -20,6 +20,7 @@
 //! iteration, sample), so the plan does not depend on the number of threads.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::{Data, SimRng, Task, new_data, state};
@@ -46,6 +47,19 @@ pub struct IterationStats {
     pub noise_std: f64,
 }
 
+/// Wall-clock time of each stage of one plan (ms), summed over iterations.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PlanTimings {
+    /// Drawing the noise knots and interpolating the K sequences.
+    pub sample_ms: f64,
+    /// The K sample rollouts (physics + stage costs).
+    pub rollout_ms: f64,
+    /// Importance weights and the nominal update.
+    pub update_ms: f64,
+    /// The noise-free rollout of the new nominal (the predicted trajectory).
+    pub predict_ms: f64,
+}
+
 /// The output of one control step of planning.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Plan {
@@ -66,6 +80,8 @@ pub struct Plan {
     pub iterations: Vec<IterationStats>,
     /// Physics steps simulated to make this plan (all rollouts).
     pub physics_steps: u64,
+    /// Where the time went.
+    pub timings: PlanTimings,
 }
 
 /// Scratch of one rollout worker.
@@ -111,6 +127,10 @@ impl std::fmt::Debug for Mppi {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Mppi").field("task", &self.task.name()).field("config", &self.config).finish_non_exhaustive()
     }
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
 }
 
 /// Random stream of (seed, step, iteration, sample, purpose).
@@ -199,6 +219,7 @@ impl Mppi {
                 base_path: vec![0.0; (t + 1) * 3],
                 iterations: Vec::with_capacity(config.iterations),
                 physics_steps: 0,
+                timings: PlanTimings::default(),
             },
             step: 0,
             warm: false,
@@ -279,13 +300,16 @@ impl Mppi {
         }
         self.plan.iterations.clear();
         self.plan.physics_steps = 0;
+        self.plan.timings = PlanTimings::default();
         let per = self.config.samples.div_ceil(rayon::current_num_threads()).max(1);
         self.ensure_workers(self.config.samples.div_ceil(per));
         for it in 0..self.config.iterations {
             let stats = self.iterate(it, per, last_action);
             self.plan.iterations.push(stats);
         }
+        let t0 = Instant::now();
         self.predict(last_action);
+        self.plan.timings.predict_ms = ms(t0);
         self.step += 1;
         self.warm = true;
         Ok(&self.plan)
@@ -298,6 +322,7 @@ impl Mppi {
         let cfg = &self.config;
         let (step, seed) = (self.step, cfg.seed);
         let nominal = &self.nominal;
+        let t0 = Instant::now();
         // 1. samples a_k = clip(ā + δ_k)
         self.samples
             .par_chunks_mut(t * a)
@@ -315,6 +340,8 @@ impl Mppi {
                     *x = (*x + n).clamp(-1.0, 1.0);
                 }
             });
+        self.plan.timings.sample_ms += ms(t0);
+        let t0 = Instant::now();
         // 2. rollouts, one worker per block of samples
         let (task, root, substeps, noise) = (self.task.as_ref(), &self.root, self.substeps, cfg.process_noise);
         let pos_noise = cfg.process_noise_on_qpos;
@@ -332,6 +359,8 @@ impl Mppi {
                 }
             });
         self.plan.physics_steps += (k * t * self.substeps) as u64;
+        self.plan.timings.rollout_ms += ms(t0);
+        let t0 = Instant::now();
         // 3. importance weights and the update
         let min = self.costs.iter().copied().fold(f64::INFINITY, f64::min);
         let mean = self.costs.iter().sum::<f64>() / k as f64;
@@ -365,6 +394,7 @@ impl Mppi {
                 }
             }
         }
+        self.plan.timings.update_ms += ms(t0);
         IterationStats {
             best_cost: min,
             mean_cost: mean,

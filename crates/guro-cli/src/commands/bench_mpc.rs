@@ -38,12 +38,14 @@ pub struct BenchMpcReport {
     pub plan_ms_p95: f64,
     /// ctrl_dt / median plan time.
     pub realtime_factor: f64,
-    /// Planning-model physics steps per second of planning.
+    /// Planning-model physics steps per second of rollout time (sample rollouts + prediction).
     pub rollout_steps_per_sec: f64,
     /// A bare `step()` loop on the planning model, same threads, same run.
     pub raw_steps_per_sec: f64,
     /// rollout / raw.
     pub rollout_efficiency: f64,
+    /// Median time per plan in each stage (ms): sampling, rollouts, update, prediction.
+    pub profile_ms: guro_mpc::PlanTimings,
 }
 
 /// Runs `guro bench mpc`.
@@ -59,14 +61,20 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
         let mut mppi = Mppi::new(task.clone(), cfg.clone())?;
         let mut world = World::new(task.as_ref(), args.seed, 0);
         let (mut ms, mut steps, mut secs) = (Vec::new(), 0u64, 0.0);
+        let mut stages: [Vec<f64>; 4] = Default::default();
         for i in 0..=args.steps {
             let t0 = Instant::now();
             let plan = mppi.plan(world.data(), world.last_action())?;
             let dt = t0.elapsed().as_secs_f64();
             if i > 0 {
                 ms.push(dt * 1e3);
+                // the rollouts' own throughput: physics steps per second of rollout time
                 steps += plan.physics_steps;
-                secs += dt;
+                secs += (plan.timings.rollout_ms + plan.timings.predict_ms) / 1e3;
+                let t = plan.timings;
+                for (v, x) in stages.iter_mut().zip([t.sample_ms, t.rollout_ms, t.update_ms, t.predict_ms]) {
+                    v.push(x);
+                }
             }
             let a = plan.action.clone();
             if world.step_no_reset(task.as_ref(), &a).done {
@@ -104,12 +112,19 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
             rollout_steps_per_sec: rollout,
             raw_steps_per_sec: raw,
             rollout_efficiency: rollout / raw,
+            profile_ms: guro_mpc::PlanTimings {
+                sample_ms: median(&stages[0]),
+                rollout_ms: median(&stages[1]),
+                update_ms: median(&stages[2]),
+                predict_ms: median(&stages[3]),
+            },
         })
     })?;
     let human = format!(
-        "bench mpc | {} | K {} T {} I {} | {} threads\nplan {:.2} ms median, {:.2} ms p95, realtime factor {:.2}\nrollouts {:.0} steps/s vs raw step() {:.0} steps/s ({:.3})",
+        "bench mpc | {} | K {} T {} I {} | {} threads\nplan {:.2} ms median, {:.2} ms p95, realtime factor {:.2}\nrollouts {:.0} steps/s vs raw step() {:.0} steps/s ({:.3})\nprofile (median ms): sample {:.3}  rollouts {:.2}  update {:.3}  predict {:.2}",
         report.task, report.samples, report.horizon, report.iterations, report.threads, report.plan_ms_median,
-        report.plan_ms_p95, report.realtime_factor, report.rollout_steps_per_sec, report.raw_steps_per_sec, report.rollout_efficiency
+        report.plan_ms_p95, report.realtime_factor, report.rollout_steps_per_sec, report.raw_steps_per_sec, report.rollout_efficiency,
+        report.profile_ms.sample_ms, report.profile_ms.rollout_ms, report.profile_ms.update_ms, report.profile_ms.predict_ms
     );
     report::emit(&human, &report, args.json)
 }

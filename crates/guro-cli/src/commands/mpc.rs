@@ -93,20 +93,21 @@ pub fn mppi_config(flags: &MppiFlags, seed: u64) -> Result<MppiConfig> {
 pub fn run(args: &MpcArgs) -> Result<()> {
     let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-    let cfg = mppi_config(&args.mppi, args.seed)?;
-    let task = Arc::new(crate::commands::sim::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?);
+    let ep = &args.episode;
+    let cfg = mppi_config(&args.mppi, ep.seed)?;
+    let task = Arc::new(crate::commands::sim::build_task(&ep.task, ep.seed, ep.seconds, None, ep.task_config.as_deref())?);
     let meta = RunMeta {
         command: "mpc".into(),
         task: task.name().into(),
-        seed: args.seed,
-        config: json!({ "task": task.config(), "mppi": cfg, "seconds": args.seconds, "threads": threads }),
+        seed: ep.seed,
+        config: json!({ "task": task.config(), "mppi": cfg, "seconds": ep.seconds, "threads": threads }),
     };
     let mut log = match &args.log {
         Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),
         None => None,
     };
     let start = Instant::now();
-    let (metrics, plan_ms, planner_steps) = pool.install(|| drive(&task, cfg.clone(), args.seed, log.as_mut()))?;
+    let (metrics, plan_ms, planner_steps) = pool.install(|| drive(&task, cfg.clone(), ep.seed, log.as_mut()))?;
     let wall_s = start.elapsed().as_secs_f64();
     let log_path = match log {
         Some(l) => Some(l.finish()?.display().to_string()),
@@ -116,8 +117,8 @@ pub fn run(args: &MpcArgs) -> Result<()> {
     let med = median(&plan_ms);
     let report = MpcReport {
         task: task.name().into(),
-        seed: args.seed,
-        seconds: args.seconds,
+        seed: ep.seed,
+        seconds: ep.seconds,
         metrics,
         mean_vx: if sim_s > 0.0 { metrics.progress_m / sim_s } else { 0.0 },
         plan_ms_median: med,
@@ -163,23 +164,14 @@ pub fn drive(task: &Arc<LocomotionTask>, cfg: MppiConfig, seed: u64, mut log: Op
         plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         planner_steps += plan.physics_steps;
         let action = plan.action.clone();
-        let t_ns = ns(world.data().time());
         if let Some(l) = log.as_deref_mut() {
-            guro_sim::state::capture(world.data(), &mut state);
-            task.apply_action(world.data_mut(), &action);
-            let ctrl = world.data().ctrl().to_vec();
-            l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0 }))?;
-            log_plan(l, t_ns, plan, world.episode_step())?;
+            log_plan(l, ns(world.data().time()), plan, world.episode_step())?;
+            l.control_step(task.as_ref(), &mut world, &action, &mut state)?;
         }
         let out = world.step_no_reset(task.as_ref(), &action);
         if let Some(m) = out.finished {
             if let Some(l) = log.as_deref_mut() {
-                let t_ns = ns(world.data().time());
-                guro_sim::state::capture(world.data(), &mut state);
-                let ctrl = world.data().ctrl().to_vec();
-                l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0, "final": true }))?;
-                l.episode(t_ns, 0, &m, json!({ "task": task.name(), "seed": seed, "controller": "mppi" }))?;
-                l.log(t_ns, if m.fell { Level::Warning } else { Level::Info }, &format!("episode ended: {m:?}"))?;
+                l.episode_end(&world, &m, &mut state, json!({ "task": task.name(), "seed": seed, "controller": "mppi" }))?;
             }
             return Ok((m, plan_ms, planner_steps));
         }

@@ -11,7 +11,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::SimArgs;
-use crate::mcap_log::{Level, RunLog, RunMeta, ns};
+use crate::mcap_log::{Level, RunLog, RunMeta};
 use crate::policy::{Policy, PolicyKind};
 use crate::report;
 
@@ -63,7 +63,8 @@ pub fn build_task(
 /// # Errors
 /// Bad task or robot, unwritable log path (checked before simulating), I/O errors.
 pub fn run(args: &SimArgs) -> Result<()> {
-    let mut task = build_task(&args.task, args.seed, args.seconds, args.robot.as_deref(), args.task_config.as_deref())?;
+    let ep = &args.episode;
+    let mut task = build_task(&ep.task, ep.seed, ep.seconds, args.robot.as_deref(), ep.task_config.as_deref())?;
     if args.policy == PolicyKind::Zero {
         let model = task.model_mut().context("model is shared")?;
         model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ACTUATION as i32;
@@ -72,15 +73,15 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let meta = RunMeta {
         command: "sim".into(),
         task: task.name().into(),
-        seed: args.seed,
-        config: json!({ "task": task.config(), "policy": args.policy, "seconds": args.seconds }),
+        seed: ep.seed,
+        config: json!({ "task": task.config(), "policy": args.policy, "seconds": ep.seconds }),
     };
     let mut log = match &args.log {
         Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),
         None => None,
     };
     let start = Instant::now();
-    let metrics = simulate(task.as_ref(), args.seed, args.policy, log.as_mut())?;
+    let metrics = simulate(task.as_ref(), ep.seed, args.policy, log.as_mut())?;
     let wall_s = start.elapsed().as_secs_f64();
     let log_path = match log {
         Some(l) => Some(l.finish()?.display().to_string()),
@@ -95,9 +96,9 @@ pub fn run(args: &SimArgs) -> Result<()> {
     );
     let report = SimReport {
         task: task.name().into(),
-        seed: args.seed,
+        seed: ep.seed,
         policy: args.policy,
-        seconds: args.seconds,
+        seconds: ep.seconds,
         sim_seconds,
         metrics,
         wall_s,
@@ -118,26 +119,15 @@ pub fn simulate(task: &LocomotionTask, seed: u64, policy: PolicyKind, mut log: O
     if let Some(l) = log.as_deref_mut() {
         l.log(0, Level::Info, &format!("guro sim: task {} seed {seed}", task.name()))?;
     }
-    let mut t_ns = 0;
     loop {
         policy.act(&mut action);
-        // state before the step, then the control the step applies
-        guro_sim::state::capture(world.data(), &mut state);
         if let Some(l) = log.as_deref_mut() {
-            task.apply_action(world.data_mut(), &action);
-            let ctrl = world.data().ctrl().to_vec();
-            l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0 }))?;
+            l.control_step(task, &mut world, &action, &mut state)?;
         }
         let out = world.step_no_reset(task, &action);
-        t_ns = ns(world.data().time());
         if let Some(m) = out.finished {
             if let Some(l) = log.as_deref_mut() {
-                // final state, so the last transition can be checked too
-                guro_sim::state::capture(world.data(), &mut state);
-                let ctrl = world.data().ctrl().to_vec();
-                l.sim_state(t_ns, world.data(), &state, &ctrl, json!({ "step": world.episode_step(), "episode": 0, "final": true }))?;
-                l.episode(t_ns, 0, &m, json!({ "task": task.name(), "seed": seed }))?;
-                l.log(t_ns, if m.fell { Level::Warning } else { Level::Info }, &format!("episode ended: {m:?}"))?;
+                l.episode_end(&world, &m, &mut state, json!({ "task": task.name(), "seed": seed, "policy": format!("{:?}", policy.kind()) }))?;
             }
             return Ok(m);
         }
