@@ -6,8 +6,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use guro_cli::commands::sim::{build_task, simulate};
 use guro_cli::mcap_log::{RunLog, RunMeta};
 use guro_cli::policy::PolicyKind;
-use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::Task;
+use guro_sim::mujoco_rs::prelude::*;
 use serde_json::Value;
 
 struct Log {
@@ -64,7 +64,9 @@ fn replay(task_name: &str, policy: PolicyKind, seconds: f64) {
     let mut log = RunLog::create(&path, &task, &meta).unwrap();
     let metrics = simulate(&task, 4, policy, Some(&mut log)).unwrap();
     log.finish().unwrap();
-    assert!(!std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
+    assert!(
+        !std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+    );
 
     let log = read(&path);
     for t in ["/sim/state", "/tf", "/scene", "/episode", "/log"] {

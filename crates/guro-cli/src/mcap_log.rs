@@ -166,7 +166,15 @@ impl RunLog {
                 }
             })
             .collect();
-        let mut log = Self { writer: Some(writer), tmp, path: path.to_path_buf(), ch, extra: BTreeMap::new(), seq: 0, body_names };
+        let mut log = Self {
+            writer: Some(writer),
+            tmp,
+            path: path.to_path_buf(),
+            ch,
+            extra: BTreeMap::new(),
+            seq: 0,
+            body_names,
+        };
         log.write_header(task, meta)?;
         Ok(log)
     }
@@ -212,7 +220,8 @@ impl RunLog {
 
     fn write_raw(&mut self, channel_id: u16, t_ns: u64, value: &Value) -> Result<()> {
         self.seq = self.seq.wrapping_add(1);
-        let header = mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: t_ns, publish_time: t_ns };
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: t_ns, publish_time: t_ns };
         self.w().write_to_known_channel(&header, value.to_string().as_bytes())?;
         Ok(())
     }
@@ -271,12 +280,24 @@ impl RunLog {
     ///
     /// # Errors
     /// MCAP errors.
-    pub fn control_step(&mut self, task: &dyn Task, world: &mut World, action: &[f64], scratch: &mut Vec<f64>) -> Result<()> {
+    pub fn control_step(
+        &mut self,
+        task: &dyn Task,
+        world: &mut World,
+        action: &[f64],
+        scratch: &mut Vec<f64>,
+    ) -> Result<()> {
         let t_ns = ns(world.data().time());
         guro_sim::state::capture(world.data(), scratch);
         task.apply_action(world.data_mut(), action);
         let ctrl = world.data().ctrl().to_vec();
-        self.sim_state(t_ns, world.data(), scratch, &ctrl, json!({ "step": world.episode_step(), "episode": world.episodes() }))
+        self.sim_state(
+            t_ns,
+            world.data(),
+            scratch,
+            &ctrl,
+            json!({ "step": world.episode_step(), "episode": world.episodes() }),
+        )
     }
 
     /// Logs the end of an episode: the final state (so the last transition replays too), the
@@ -284,12 +305,24 @@ impl RunLog {
     ///
     /// # Errors
     /// MCAP errors.
-    pub fn episode_end(&mut self, world: &World, metrics: &EpisodeMetrics, scratch: &mut Vec<f64>, extra: Value) -> Result<()> {
+    pub fn episode_end(
+        &mut self,
+        world: &World,
+        metrics: &EpisodeMetrics,
+        scratch: &mut Vec<f64>,
+        extra: Value,
+    ) -> Result<()> {
         let t_ns = ns(world.data().time());
         guro_sim::state::capture(world.data(), scratch);
         let ctrl = world.data().ctrl().to_vec();
         let episode = world.episodes().saturating_sub(1);
-        self.sim_state(t_ns, world.data(), scratch, &ctrl, json!({ "step": world.episode_step(), "episode": episode, "final": true }))?;
+        self.sim_state(
+            t_ns,
+            world.data(),
+            scratch,
+            &ctrl,
+            json!({ "step": world.episode_step(), "episode": episode, "final": true }),
+        )?;
         self.episode(t_ns, episode, metrics, extra)?;
         let level = if metrics.fell { Level::Warning } else { Level::Info };
         self.log(t_ns, level, &format!("episode {episode} ended: {metrics:?}"))
@@ -433,7 +466,11 @@ fn scene_entities(model: &MjModel, body_names: &[String]) -> Vec<Value> {
             ),
             MjtGeomBase::mjGEOM_PLANE => {
                 let (sx, sy) = (if s[0] > 0.0 { 2.0 * s[0] } else { 40.0 }, if s[1] > 0.0 { 2.0 * s[1] } else { 40.0 });
-                push("cubes", json!({ "pose": pose, "size": { "x": sx, "y": sy, "z": 0.001 }, "color": color }), entity);
+                push(
+                    "cubes",
+                    json!({ "pose": pose, "size": { "x": sx, "y": sy, "z": 0.001 }, "color": color }),
+                    entity,
+                );
             }
             MjtGeomBase::mjGEOM_SPHERE => push(
                 "spheres",

@@ -20,7 +20,8 @@ fn last_json(out: &[u8]) -> serde_json::Value {
 #[test]
 fn tasks_lists_all_four() {
     let v = run_json(&["tasks", "--json"]);
-    let names: Vec<_> = v["tasks"].as_array().unwrap().iter().map(|t| t["name"].as_str().unwrap().to_string()).collect();
+    let names: Vec<_> =
+        v["tasks"].as_array().unwrap().iter().map(|t| t["name"].as_str().unwrap().to_string()).collect();
     assert_eq!(names, ["flat", "uneven", "stairs", "incline"]);
 }
 
@@ -36,7 +37,8 @@ fn sim_json_has_the_episode_metrics() {
 
 #[test]
 fn sim_is_deterministic_for_a_seed() {
-    let run = || run_json(&["sim", "--task", "uneven", "--seconds", "2", "--seed", "5", "--policy", "random", "--json"]);
+    let run =
+        || run_json(&["sim", "--task", "uneven", "--seconds", "2", "--seed", "5", "--policy", "random", "--json"]);
     let (a, b) = (run(), run());
     assert_eq!(a["return"], b["return"]);
     assert_eq!(a["progress_m"], b["progress_m"]);
@@ -78,7 +80,8 @@ fn unwritable_log_path_fails_before_running_and_leaves_no_file() {
     assert!(out.stdout.is_empty(), "it simulated before failing: {}", String::from_utf8_lossy(&out.stdout));
     assert!(!target.exists());
     // a directory as the log path
-    let out = guro().args(["sim", "--task", "flat", "--log"]).arg(dir.path()).assert().failure().get_output().stderr.clone();
+    let out =
+        guro().args(["sim", "--task", "flat", "--log"]).arg(dir.path()).assert().failure().get_output().stderr.clone();
     assert!(String::from_utf8_lossy(&out).contains("directory"));
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "left files behind");
 }
@@ -88,17 +91,33 @@ fn malformed_robot_file_is_named_with_mujocos_message() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad_robot.xml");
     std::fs::write(&bad, "<mujoco><worldbody><geom type='sphere' size='oops'/></worldbody>").unwrap();
-    let out = guro().args(["sim", "--task", "flat", "--robot"]).arg(&bad).assert().failure().get_output().stderr.clone();
+    let out =
+        guro().args(["sim", "--task", "flat", "--robot"]).arg(&bad).assert().failure().get_output().stderr.clone();
     let err = String::from_utf8_lossy(&out);
     assert!(err.contains("bad_robot.xml") && err.contains("MuJoCo"), "{err}");
     let missing = dir.path().join("nope.xml");
-    let out = guro().args(["sim", "--task", "flat", "--robot"]).arg(&missing).assert().failure().get_output().stderr.clone();
+    let out =
+        guro().args(["sim", "--task", "flat", "--robot"]).arg(&missing).assert().failure().get_output().stderr.clone();
     assert!(String::from_utf8_lossy(&out).contains("nope.xml"));
 }
 
 #[test]
 fn bench_sim_reports_both_throughputs() {
-    let v = run_json(&["bench", "sim", "--task", "flat", "--worlds", "2", "--threads", "1", "--seconds", "0.2", "--repeats", "1", "--json"]);
+    let v = run_json(&[
+        "bench",
+        "sim",
+        "--task",
+        "flat",
+        "--worlds",
+        "2",
+        "--threads",
+        "1",
+        "--seconds",
+        "0.2",
+        "--repeats",
+        "1",
+        "--json",
+    ]);
     for key in ["task", "worlds", "threads", "physics_steps_per_sec", "raw_physics_steps_per_sec"] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
@@ -120,8 +139,19 @@ fn mpc_json_has_the_episode_metrics_and_timing() {
         .clone();
     let v = last_json(&out);
     for key in [
-        "task", "seconds", "progress_m", "mean_vx", "fell", "success", "mean_reward", "plan_ms_median", "plan_ms_p95",
-        "realtime_factor", "samples", "horizon", "threads",
+        "task",
+        "seconds",
+        "progress_m",
+        "mean_vx",
+        "fell",
+        "success",
+        "mean_reward",
+        "plan_ms_median",
+        "plan_ms_p95",
+        "realtime_factor",
+        "samples",
+        "horizon",
+        "threads",
     ] {
         assert!(v.get(key).is_some(), "missing {key} in {v}");
     }
@@ -136,8 +166,19 @@ fn mpc_json_has_the_episode_metrics_and_timing() {
 
 #[test]
 fn mpc_rejects_bad_settings_with_the_field_name() {
-    for (flag, value, field) in [("--samples", "0", "samples"), ("--horizon", "0", "horizon"), ("--noise", "-1", "noise_std"), ("--temperature", "nan", "temperature")] {
-        let out = guro().args(["mpc", "--task", "flat", "--seconds", "0.1", flag, value]).assert().failure().get_output().stderr.clone();
+    for (flag, value, field) in [
+        ("--samples", "0", "samples"),
+        ("--horizon", "0", "horizon"),
+        ("--noise", "-1", "noise_std"),
+        ("--temperature", "nan", "temperature"),
+    ] {
+        let out = guro()
+            .args(["mpc", "--task", "flat", "--seconds", "0.1", flag, value])
+            .assert()
+            .failure()
+            .get_output()
+            .stderr
+            .clone();
         let err = String::from_utf8_lossy(&out);
         assert!(err.contains(field), "{flag} {value}: {err}");
         assert!(!err.contains("panicked"), "{err}");
@@ -149,26 +190,70 @@ fn task_config_overrides_and_rejects_unknown_keys() {
     let dir = tempfile::tempdir().unwrap();
     let good = dir.path().join("good.toml");
     std::fs::write(&good, "episode_seconds = 0.2\n[terrain]\nfriction = 0.5\n").unwrap();
-    let v = last_json(&guro().args(["sim", "--task", "incline", "--seconds", "0.2", "--json", "--task-config"]).arg(&good).assert().success().get_output().stdout.clone());
+    let v = last_json(
+        &guro()
+            .args(["sim", "--task", "incline", "--seconds", "0.2", "--json", "--task-config"])
+            .arg(&good)
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone(),
+    );
     assert_eq!(v["length"], 10);
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "[terrain]\nfrictoin = 0.5\n").unwrap();
-    let out = guro().args(["sim", "--task", "flat", "--task-config"]).arg(&bad).assert().failure().get_output().stderr.clone();
+    let out = guro()
+        .args(["sim", "--task", "flat", "--task-config"])
+        .arg(&bad)
+        .assert()
+        .failure()
+        .get_output()
+        .stderr
+        .clone();
     let err = String::from_utf8_lossy(&out);
     assert!(err.contains("terrain.frictoin") && err.contains("bad.toml"), "{err}");
     let nan = dir.path().join("nan.toml");
     std::fs::write(&nan, "[cost]\nheight = nan\n").unwrap();
-    let out = guro().args(["sim", "--task", "flat", "--task-config"]).arg(&nan).assert().failure().get_output().stderr.clone();
+    let out = guro()
+        .args(["sim", "--task", "flat", "--task-config"])
+        .arg(&nan)
+        .assert()
+        .failure()
+        .get_output()
+        .stderr
+        .clone();
     assert!(String::from_utf8_lossy(&out).contains("cost.height"), "{}", String::from_utf8_lossy(&out));
     let broken = dir.path().join("broken.toml");
     std::fs::write(&broken, "[cost\n").unwrap();
-    let out = guro().args(["sim", "--task", "flat", "--task-config"]).arg(&broken).assert().failure().get_output().stderr.clone();
+    let out = guro()
+        .args(["sim", "--task", "flat", "--task-config"])
+        .arg(&broken)
+        .assert()
+        .failure()
+        .get_output()
+        .stderr
+        .clone();
     assert!(String::from_utf8_lossy(&out).contains("broken.toml"));
 }
 
 #[test]
 fn bench_mpc_reports_latency_and_throughput() {
-    let v = run_json(&["bench", "mpc", "--task", "flat", "--steps", "3", "--samples", "8", "--horizon", "5", "--threads", "1", "--json"]);
+    let v = run_json(&[
+        "bench",
+        "mpc",
+        "--task",
+        "flat",
+        "--steps",
+        "3",
+        "--samples",
+        "8",
+        "--horizon",
+        "5",
+        "--threads",
+        "1",
+        "--json",
+    ]);
     for key in ["plan_ms_median", "plan_ms_p95", "rollout_steps_per_sec", "raw_steps_per_sec", "realtime_factor"] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key} in {v}");
     }

@@ -91,7 +91,9 @@ impl MppiConfig {
     /// assert!(c.validate().unwrap_err().to_string().contains("samples"));
     /// ```
     pub fn validate(&self) -> Result<(), MpcError> {
-        let bad = |field: &str, expected: &str| Err(MpcError::InvalidConfig { field: field.into(), expected: expected.into() });
+        let bad = |field: &str, expected: &str| {
+            Err(MpcError::InvalidConfig { field: field.into(), expected: expected.into() })
+        };
         if self.samples < 1 {
             return bad("samples", "at least 1");
         }

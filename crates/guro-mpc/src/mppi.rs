@@ -324,22 +324,22 @@ impl Mppi {
         let nominal = &self.nominal;
         let t0 = Instant::now();
         // 1. samples a_k = clip(ā + δ_k)
-        self.samples
-            .par_chunks_mut(t * a)
-            .zip(self.knots.par_chunks_mut(nk * a))
-            .enumerate()
-            .for_each(|(s, (seq, knots))| {
+        self.samples.par_chunks_mut(t * a).zip(self.knots.par_chunks_mut(nk * a)).enumerate().for_each(
+            |(s, (seq, knots))| {
                 if s == 0 {
                     seq.copy_from_slice(nominal);
                     return;
                 }
                 let mut rng = stream(seed, step, it, s, 1);
-                knots.iter_mut().for_each(|x| *x = sigma * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng));
+                knots.iter_mut().for_each(|x| {
+                    *x = sigma * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng)
+                });
                 interpolate(knots, a, cfg.interpolation, seq);
                 for (x, n) in seq.iter_mut().zip(nominal) {
                     *x = (*x + n).clamp(-1.0, 1.0);
                 }
-            });
+            },
+        );
         self.plan.timings.sample_ms += ms(t0);
         let t0 = Instant::now();
         // 2. rollouts, one worker per block of samples
@@ -355,7 +355,8 @@ impl Mppi {
                 for (j, (c, seq)) in costs.iter_mut().zip(seqs.chunks(t * a)).enumerate() {
                     let s = block * per + j;
                     let mut rng = (noise > 0.0).then(|| stream(seed, step, it, s, 2));
-                    *c = rollout(task, model, w, root, seq, last_action, substeps, noise, pos_noise, rng.as_mut(), None);
+                    *c =
+                        rollout(task, model, w, root, seq, last_action, substeps, noise, pos_noise, rng.as_mut(), None);
                 }
             });
         self.plan.physics_steps += (k * t * self.substeps) as u64;
@@ -416,7 +417,19 @@ impl Mppi {
             observations: &mut p.observations,
             base_path: &mut p.base_path,
         };
-        rollout(self.task.as_ref(), &self.model, &mut self.workers[0], &self.root, &self.nominal, last_action, self.substeps, 0.0, false, None, Some(rec));
+        rollout(
+            self.task.as_ref(),
+            &self.model,
+            &mut self.workers[0],
+            &self.root,
+            &self.nominal,
+            last_action,
+            self.substeps,
+            0.0,
+            false,
+            None,
+            Some(rec),
+        );
         p.physics_steps += (t * self.substeps) as u64;
         debug_assert_eq!(p.states.len(), (t + 1) * self.nstate);
         debug_assert_eq!(p.observations.len(), (t + 1) * self.obs_dim);

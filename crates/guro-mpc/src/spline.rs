@@ -31,7 +31,11 @@ pub fn interpolate(knots: &[f64], dim: usize, kind: Interpolation, out: &mut [f6
         for d in 0..dim {
             out[t * dim + d] = match kind {
                 Interpolation::Zero => {
-                    if s >= 1.0 - 1e-12 { k(i + 1, d) } else { k(i, d) }
+                    if s >= 1.0 - 1e-12 {
+                        k(i + 1, d)
+                    } else {
+                        k(i, d)
+                    }
                 }
                 Interpolation::Linear => k(i, d) + s * (k(i + 1, d) - k(i, d)),
                 Interpolation::Cubic => {
@@ -41,7 +45,10 @@ pub fn interpolate(knots: &[f64], dim: usize, kind: Interpolation, out: &mut [f6
                     let m0 = if i == 0 { p1 - p0 } else { 0.5 * (p1 - k(i - 1, d)) };
                     let m1 = if i + 2 >= n { p1 - p0 } else { 0.5 * (k(i + 2, d) - p0) };
                     let (s2, s3) = (s * s, s * s * s);
-                    (2.0 * s3 - 3.0 * s2 + 1.0) * p0 + (s3 - 2.0 * s2 + s) * m0 + (-2.0 * s3 + 3.0 * s2) * p1 + (s3 - s2) * m1
+                    (2.0 * s3 - 3.0 * s2 + 1.0) * p0
+                        + (s3 - 2.0 * s2 + s) * m0
+                        + (-2.0 * s3 + 3.0 * s2) * p1
+                        + (s3 - s2) * m1
                 }
             };
         }

@@ -75,7 +75,15 @@ impl Task for PointMass {
 
 fn exact(process_noise: f64) -> MppiConfig {
     // the planner on the task's own model, so predictions can be compared with reality
-    MppiConfig { samples: 32, horizon: 20, noise_std: 0.5, process_noise, planner_dt: None, planner_solver_iterations: None, ..Default::default() }
+    MppiConfig {
+        samples: 32,
+        horizon: 20,
+        noise_std: 0.5,
+        process_noise,
+        planner_dt: None,
+        planner_solver_iterations: None,
+        ..Default::default()
+    }
 }
 
 /// Closed-loop cost of `steps` control steps under `policy`.
@@ -190,7 +198,9 @@ fn plans_are_bitwise_identical_on_one_and_two_threads() {
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let mut mppi = Mppi::new(task.clone(), MppiConfig { samples: 12, horizon: 8, iterations: 2, ..Default::default() }).unwrap();
+            let mut mppi =
+                Mppi::new(task.clone(), MppiConfig { samples: 12, horizon: 8, iterations: 2, ..Default::default() })
+                    .unwrap();
             let mut w = guro_sim::World::new(task.as_ref(), 0, 0);
             let mut out = Vec::new();
             for _ in 0..6 {

@@ -30,7 +30,9 @@ pub enum SimError {
         message: String,
     },
     /// The model compiled but lacks something the task needs (a named body, joint, geom, ...).
-    #[error("the model '{file}' has no {kind} named '{name}' (the AlienGo model must follow assets/aliengo/aliengo.xml)")]
+    #[error(
+        "the model '{file}' has no {kind} named '{name}' (the AlienGo model must follow assets/aliengo/aliengo.xml)"
+    )]
     MissingElement {
         /// The model file.
         file: String,

@@ -20,7 +20,8 @@
 //!
 //! ℓ = w_vx (v_x − v_x*)² + w_vy (v_y − v_y*)² + w_yaw (ω_z − ω_z*)²
 //!   + w_h (h − h*)² + w_up (g_x² + g_y²) + w_q ‖q − q_home‖²
-//!   + w_τ Σ (τ_i / τ_max,i)² + w_Δa ‖a_t − a_{t−1}‖² + w_gait Σ_feet (z_f − z_f*(t))²
+//!   + w_τ Σ (τ_i / τ_max,i)² + w_Δa ‖a_t − a_{t−1}‖² + w_slip Σ_stance feet ‖v_f,xy‖²
+//!   + w_gait Σ_feet (z_f − z_f*(t))²
 //!   + w_fall · 1[terminated]
 //!
 //! with body-frame velocities v, ω; h the trunk height over the terrain under it; g the
@@ -92,6 +93,10 @@ pub struct CostWeights {
     pub effort: f64,
     /// w_Δa, action rate. Default 0.05.
     pub action_rate: f64,
+    /// w_slip, horizontal speed of feet touching the ground (stance feet should not skate).
+    /// Default 0 (off): in a first sweep it made MPPI faster on flat ground but less stable,
+    /// see BENCHMARKS.md.
+    pub foot_slip: f64,
     /// w_gait, foot-height tracking of the trot pattern. Default 60 (weaker gait shaping
     /// leaves MPPI with 64 samples shuffling in place; see BENCHMARKS.md).
     pub gait: f64,
@@ -111,6 +116,7 @@ impl Default for CostWeights {
             posture: 0.05,
             effort: 0.02,
             action_rate: 0.05,
+            foot_slip: 0.0,
             gait: 60.0,
             fall: 50.0,
         }
@@ -277,8 +283,10 @@ impl LocomotionConfig {
 
     fn validate(&self) -> Result<usize> {
         let bad = |key: &str, message: &str| SimError::InvalidConfig { key: key.into(), message: message.into() };
-        let pos = |key: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, "a finite value > 0")) };
-        let nonneg = |key: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(bad(key, "a finite value ≥ 0")) };
+        let pos =
+            |key: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, "a finite value > 0")) };
+        let nonneg =
+            |key: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(bad(key, "a finite value ≥ 0")) };
         pos("episode_seconds", self.episode_seconds)?;
         pos("ctrl_dt", self.ctrl_dt)?;
         pos("sim_dt", self.sim_dt)?;
@@ -289,19 +297,33 @@ impl LocomotionConfig {
         if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio {
             return Err(bad("ctrl_dt", "a whole multiple of sim_dt"));
         }
-        for (k, v) in [("command.vx", self.command.vx), ("command.vy", self.command.vy), ("command.yaw_rate", self.command.yaw_rate)] {
+        for (k, v) in [
+            ("command.vx", self.command.vx),
+            ("command.vy", self.command.vy),
+            ("command.yaw_rate", self.command.yaw_rate),
+        ] {
             if !v.is_finite() {
                 return Err(bad(k, "a finite number"));
             }
         }
         let c = &self.cost;
         for (k, v) in [
-            ("cost.forward_velocity", c.forward_velocity), ("cost.lateral_velocity", c.lateral_velocity),
-            ("cost.yaw_rate", c.yaw_rate), ("cost.height", c.height), ("cost.target_height", c.target_height),
-            ("cost.upright", c.upright), ("cost.posture", c.posture), ("cost.effort", c.effort),
-            ("cost.action_rate", c.action_rate), ("cost.gait", c.gait), ("cost.fall", c.fall),
-            ("gait.amplitude", self.gait.amplitude), ("reset.joint_noise", self.reset.joint_noise),
-            ("reset.joint_vel_noise", self.reset.joint_vel_noise), ("reset.yaw_noise", self.reset.yaw_noise),
+            ("cost.forward_velocity", c.forward_velocity),
+            ("cost.lateral_velocity", c.lateral_velocity),
+            ("cost.yaw_rate", c.yaw_rate),
+            ("cost.height", c.height),
+            ("cost.target_height", c.target_height),
+            ("cost.upright", c.upright),
+            ("cost.posture", c.posture),
+            ("cost.effort", c.effort),
+            ("cost.action_rate", c.action_rate),
+            ("cost.foot_slip", c.foot_slip),
+            ("cost.gait", c.gait),
+            ("cost.fall", c.fall),
+            ("gait.amplitude", self.gait.amplitude),
+            ("reset.joint_noise", self.reset.joint_noise),
+            ("reset.joint_vel_noise", self.reset.joint_vel_noise),
+            ("reset.yaw_noise", self.reset.yaw_noise),
             ("termination.min_height", self.termination.min_height),
         ] {
             nonneg(k, v)?;
@@ -336,6 +358,8 @@ pub struct CostTerms {
     pub effort: f64,
     /// ‖a_t − a_{t−1}‖².
     pub action_rate: f64,
+    /// Σ over feet within 1 cm of the ground of their horizontal speed².
+    pub foot_slip: f64,
     /// Σ_feet (z_f − z_f*)².
     pub gait: f64,
     /// 1 if the state is a failure state.
@@ -354,6 +378,7 @@ impl CostTerms {
             + w.posture * self.posture
             + w.effort * self.effort
             + w.action_rate * self.action_rate
+            + w.foot_slip * self.foot_slip
             + w.gait * self.gait
             + w.fall * self.fall
     }
@@ -497,6 +522,21 @@ impl LocomotionTask {
         out
     }
 
+    /// Σ over feet within 1 cm of the ground of their horizontal speed² ((m/s)²).
+    #[must_use]
+    pub fn foot_slip(&self, data: &Data) -> f64 {
+        let clearance = self.foot_clearance(data);
+        let mut total = 0.0;
+        for (k, &g) in self.idx.foot_geoms.iter().enumerate() {
+            if clearance[k] < 0.01 {
+                // [rot; lin] in the world frame
+                let v = data.object_velocity(MjtObjBase::mjOBJ_GEOM, g, false);
+                total += v[3] * v[3] + v[4] * v[4];
+            }
+        }
+        total
+    }
+
     /// Trunk height over the terrain directly under it (m).
     #[must_use]
     pub fn height_over_terrain(&self, data: &Data) -> f64 {
@@ -541,6 +581,7 @@ impl LocomotionTask {
         } else {
             0.0
         };
+        let foot_slip = if self.config.cost.foot_slip > 0.0 { self.foot_slip(data) } else { 0.0 };
         let height = b.pos.z - self.terrain.height(b.pos.x, b.pos.y);
         CostTerms {
             forward_velocity: (b.vel.x - cmd.vx).powi(2),
@@ -551,6 +592,7 @@ impl LocomotionTask {
             posture,
             effort,
             action_rate,
+            foot_slip,
             gait,
             fall: if self.failed(data, &b) { 1.0 } else { 0.0 },
         }
@@ -712,4 +754,3 @@ pub fn make_task(name: &str, seed: u64) -> Result<Arc<LocomotionTask>> {
     let config = LocomotionConfig::preset(name, seed)?;
     Ok(Arc::new(LocomotionTask::new(config, &RobotSource::Embedded)?))
 }
-

@@ -18,17 +18,23 @@ pub const LEGS: [&str; 4] = ["FR", "FL", "RR", "RL"];
 
 /// Joint names in action order: for each leg in [`LEGS`], hip, thigh, calf.
 pub const JOINT_NAMES: [&str; NUM_JOINTS] = [
-    "FR_hip_joint", "FR_thigh_joint", "FR_calf_joint",
-    "FL_hip_joint", "FL_thigh_joint", "FL_calf_joint",
-    "RR_hip_joint", "RR_thigh_joint", "RR_calf_joint",
-    "RL_hip_joint", "RL_thigh_joint", "RL_calf_joint",
+    "FR_hip_joint",
+    "FR_thigh_joint",
+    "FR_calf_joint",
+    "FL_hip_joint",
+    "FL_thigh_joint",
+    "FL_calf_joint",
+    "RR_hip_joint",
+    "RR_thigh_joint",
+    "RR_calf_joint",
+    "RL_hip_joint",
+    "RL_thigh_joint",
+    "RL_calf_joint",
 ];
 
 /// Unitree's standing pose (hip 0, thigh 0.67, calf −1.3 rad) in action order; the action
 /// origin: `q* = HOME_POSE + action_scale · a`.
-pub const HOME_POSE: [f64; NUM_JOINTS] = [
-    0.0, 0.67, -1.3, 0.0, 0.67, -1.3, 0.0, 0.67, -1.3, 0.0, 0.67, -1.3,
-];
+pub const HOME_POSE: [f64; NUM_JOINTS] = [0.0, 0.67, -1.3, 0.0, 0.67, -1.3, 0.0, 0.67, -1.3, 0.0, 0.67, -1.3];
 
 /// Height of the trunk origin above flat ground in the `home` keyframe (m).
 pub const HOME_HEIGHT: f64 = 0.425;
@@ -119,9 +125,8 @@ impl RobotIndex {
         let geom_body = model.geom_bodyid();
         let body_root = model.body_rootid();
         let trunk_root = body_root[trunk_body];
-        let robot_geom = (0..ngeom)
-            .map(|g| body_root[geom_body[g] as usize] == trunk_root && geom_body[g] != 0)
-            .collect();
+        let robot_geom =
+            (0..ngeom).map(|g| body_root[geom_body[g] as usize] == trunk_root && geom_body[g] != 0).collect();
         let home_key = id_of(model, MjtObjBase::mjOBJ_KEY, "keyframe", "home", file)?;
         Ok(Self {
             trunk_body,

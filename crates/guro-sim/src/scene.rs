@@ -31,8 +31,9 @@ impl RobotSource {
     fn read(&self) -> Result<String> {
         match self {
             RobotSource::Embedded => Ok(crate::robot::ALIENGO_XML.to_string()),
-            RobotSource::File(p) => std::fs::read_to_string(p)
-                .map_err(|source| SimError::ReadAsset { path: p.clone(), source }),
+            RobotSource::File(p) => {
+                std::fs::read_to_string(p).map_err(|source| SimError::ReadAsset { path: p.clone(), source })
+            }
         }
     }
 }
@@ -95,10 +96,9 @@ pub fn compile(name: &str, robot: &RobotSource, terrain: &Terrain) -> Result<Sce
 }
 
 fn check_robot_file(path: &Path, xml: &str) -> Result<()> {
-    MjModel::from_xml_string(xml).map(drop).map_err(|e| SimError::Compile {
-        file: path.display().to_string(),
-        message: mujoco_message(e),
-    })
+    MjModel::from_xml_string(xml)
+        .map(drop)
+        .map_err(|e| SimError::Compile { file: path.display().to_string(), message: mujoco_message(e) })
 }
 
 fn mujoco_message(e: MjModelError) -> String {

@@ -60,8 +60,7 @@ pub fn restore(data: &mut Data, state: &[f64]) -> Result<()> {
     if state.len() != expected {
         return Err(SimError::StateSize { expected, got: state.len() });
     }
-    data.set_state(state, STATE_SPEC)
-        .map_err(|_| SimError::StateSize { expected, got: state.len() })
+    data.set_state(state, STATE_SPEC).map_err(|_| SimError::StateSize { expected, got: state.len() })
 }
 
 /// How many times MuJoCo has flagged this `MjData` as numerically unstable (NaN/Inf/huge

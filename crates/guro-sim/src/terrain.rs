@@ -118,11 +118,8 @@ impl Terrain {
         check("terrain.riser", c.riser.is_finite() && c.riser > 0.0 && c.riser <= 0.3, "a riser in (0, 0.3] m")?;
         check("terrain.first_step", c.first_step.is_finite() && c.first_step >= 0.5, "a distance ≥ 0.5 m")?;
         check("terrain.slope_deg", c.slope_deg.is_finite() && c.slope_deg.abs() < 45.0, "a slope within ±45°")?;
-        let (grid, nrow, ncol) = if config.kind == TerrainKind::Heightfield {
-            generate_heightfield(&config)
-        } else {
-            (Vec::new(), 0, 0)
-        };
+        let (grid, nrow, ncol) =
+            if config.kind == TerrainKind::Heightfield { generate_heightfield(&config) } else { (Vec::new(), 0, 0) };
         Ok(Self { config, grid, nrow, ncol })
     }
 
@@ -230,46 +227,67 @@ impl Terrain {
         let mut body = String::new();
         match c.kind {
             TerrainKind::Flat => {
-                body += &format!(r#"    <geom name="floor" type="plane" size="0 0 0.05" material="ground" {common}/>
-"#);
+                body += &format!(
+                    r#"    <geom name="floor" type="plane" size="0 0 0.05" material="ground" {common}/>
+"#
+                );
             }
             TerrainKind::Incline => {
                 let a = c.slope_deg.to_radians();
-                body += &format!(r#"    <geom name="floor" type="plane" size="30 6 0.05" euler="0 {:.17} 0" material="ground" {common}/>
-"#, -a);
+                body += &format!(
+                    r#"    <geom name="floor" type="plane" size="30 6 0.05" euler="0 {:.17} 0" material="ground" {common}/>
+"#,
+                    -a
+                );
             }
             TerrainKind::Stairs => {
-                body += &format!(r#"    <geom name="floor" type="plane" size="0 0 0.05" material="ground" {common}/>
-"#);
+                body += &format!(
+                    r#"    <geom name="floor" type="plane" size="0 0 0.05" material="ground" {common}/>
+"#
+                );
                 let w = STAIR_WIDTH / 2.0;
                 for i in 0..c.steps {
                     let x0 = c.first_step + i as f64 * c.tread;
                     let h = (i + 1) as f64 * c.riser;
-                    body += &format!(r#"    <geom name="step{i}" type="box" size="{} {w} {}" pos="{} 0 {}" rgba="0.45 0.42 0.38 1" {common}/>
-"#, c.tread / 2.0, h / 2.0, x0 + c.tread / 2.0, h / 2.0);
+                    body += &format!(
+                        r#"    <geom name="step{i}" type="box" size="{} {w} {}" pos="{} 0 {}" rgba="0.45 0.42 0.38 1" {common}/>
+"#,
+                        c.tread / 2.0,
+                        h / 2.0,
+                        x0 + c.tread / 2.0,
+                        h / 2.0
+                    );
                 }
                 let top = c.first_step + c.steps as f64 * c.tread;
                 let h = c.steps as f64 * c.riser;
-                body += &format!(r#"    <geom name="platform" type="box" size="{} {w} {}" pos="{} 0 {}" rgba="0.5 0.47 0.42 1" {common}/>
-"#, PLATFORM_LEN / 2.0, h / 2.0, top + PLATFORM_LEN / 2.0, h / 2.0);
+                body += &format!(
+                    r#"    <geom name="platform" type="box" size="{} {w} {}" pos="{} 0 {}" rgba="0.5 0.47 0.42 1" {common}/>
+"#,
+                    PLATFORM_LEN / 2.0,
+                    h / 2.0,
+                    top + PLATFORM_LEN / 2.0,
+                    h / 2.0
+                );
             }
             TerrainKind::Heightfield => {
                 // MJCF lists elevation rows from +y down to −y; MuJoCo stores them flipped.
-                let values: Vec<String> = self
-                    .grid
-                    .chunks(self.ncol)
-                    .rev()
-                    .flatten()
-                    .map(|&v| format!("{}", v as f32))
-                    .collect();
+                let values: Vec<String> =
+                    self.grid.chunks(self.ncol).rev().flatten().map(|&v| format!("{}", v as f32)).collect();
                 asset += &format!(
                     "    <hfield name=\"terrain\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 0.1\" elevation=\"{}\"/>\n",
-                    self.nrow, self.ncol,
-                    (HF_X.1 - HF_X.0) / 2.0, (HF_Y.1 - HF_Y.0) / 2.0, c.relief,
+                    self.nrow,
+                    self.ncol,
+                    (HF_X.1 - HF_X.0) / 2.0,
+                    (HF_Y.1 - HF_Y.0) / 2.0,
+                    c.relief,
                     values.join(" ")
                 );
-                body += &format!(r#"    <geom name="floor" type="hfield" hfield="terrain" pos="{} {} 0" material="ground" {common}/>
-"#, (HF_X.0 + HF_X.1) / 2.0, (HF_Y.0 + HF_Y.1) / 2.0);
+                body += &format!(
+                    r#"    <geom name="floor" type="hfield" hfield="terrain" pos="{} {} 0" material="ground" {common}/>
+"#,
+                    (HF_X.0 + HF_X.1) / 2.0,
+                    (HF_Y.0 + HF_Y.1) / 2.0
+                );
             }
         }
         (asset, body)

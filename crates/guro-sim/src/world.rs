@@ -2,9 +2,9 @@
 
 use rand::SeedableRng;
 
+use crate::Result;
 use crate::state;
 use crate::task::{Data, EpisodeMetrics, SimRng, Task, new_data};
-use crate::Result;
 
 /// What one control step of one world produced.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -13,7 +13,11 @@ fn actions(n: usize, act_dim: usize, steps: usize, seed: u64) -> Vec<Vec<f64>> {
 fn trace(worlds: &mut Worlds, acts: &[Vec<f64>], parallel: bool) -> Vec<u64> {
     let mut out = Vec::new();
     for a in acts {
-        if parallel { worlds.step(a).unwrap() } else { worlds.step_sequential(a).unwrap() }
+        if parallel {
+            worlds.step(a).unwrap()
+        } else {
+            worlds.step_sequential(a).unwrap()
+        }
         out.extend(worlds.observations().iter().map(|v| v.to_bits()));
         out.extend(worlds.rewards().iter().map(|v| v.to_bits()));
         out.extend(worlds.dones().iter().map(|&d| d as u64));

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use guro_sim::{LocomotionConfig, LocomotionTask, SimError, Task, TASK_NAMES, World, make_task, scene::RobotSource};
+use guro_sim::{LocomotionConfig, LocomotionTask, SimError, TASK_NAMES, Task, World, make_task, scene::RobotSource};
 
 const STAND: [f64; 12] = [0.0; 12];
 
@@ -108,7 +108,8 @@ fn terrain_height_function_matches_what_mujoco_collides_with() {
             let y = -0.6 + 0.0061 * i as f64;
             let top = 3.0;
             // exclude the robot (body 1 = trunk subtree root) from the ray
-            let (geom, dist) = data.ray(&[x, y, top], &[0.0, 0.0, -1.0], None, true, Some(task.robot().trunk_body), None);
+            let (geom, dist) =
+                data.ray(&[x, y, top], &[0.0, 0.0, -1.0], None, true, Some(task.robot().trunk_body), None);
             if geom.is_none() {
                 continue;
             }
@@ -138,7 +139,11 @@ fn unknown_task_lists_the_valid_ones() {
 fn malformed_robot_file_names_the_file_and_mujocos_message() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("broken.xml");
-    std::fs::write(&path, "<mujoco><worldbody><body name='trunk'><geom type='box' size='a b c'/></body></worldbody></mujoco>").unwrap();
+    std::fs::write(
+        &path,
+        "<mujoco><worldbody><body name='trunk'><geom type='box' size='a b c'/></body></worldbody></mujoco>",
+    )
+    .unwrap();
     let err = LocomotionTask::new(LocomotionConfig::default(), &RobotSource::File(path.clone())).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("broken.xml"), "{msg}");
@@ -151,7 +156,11 @@ fn malformed_robot_file_names_the_file_and_mujocos_message() {
 
     // valid MJCF, but not an AlienGo
     let other = dir.path().join("ball.xml");
-    std::fs::write(&other, "<mujoco><worldbody><body name='ball'><freejoint/><geom size='0.1'/></body></worldbody></mujoco>").unwrap();
+    std::fs::write(
+        &other,
+        "<mujoco><worldbody><body name='ball'><freejoint/><geom size='0.1'/></body></worldbody></mujoco>",
+    )
+    .unwrap();
     let err = LocomotionTask::new(LocomotionConfig::default(), &RobotSource::File(other)).unwrap_err();
     assert!(err.to_string().contains("trunk"), "{err}");
 }

@@ -56,7 +56,8 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
     let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let cfg = mppi_config(&args.mppi, args.seed)?;
-    let task = Arc::new(crate::commands::sim::build_task(&args.task, args.seed, 1e5, None, args.task_config.as_deref())?);
+    let task =
+        Arc::new(crate::commands::sim::build_task(&args.task, args.seed, 1e5, None, args.task_config.as_deref())?);
     let report = pool.install(|| -> Result<BenchMpcReport> {
         let mut mppi = Mppi::new(task.clone(), cfg.clone())?;
         let mut world = World::new(task.as_ref(), args.seed, 0);
@@ -122,9 +123,21 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
     })?;
     let human = format!(
         "bench mpc | {} | K {} T {} I {} | {} threads\nplan {:.2} ms median, {:.2} ms p95, realtime factor {:.2}\nrollouts {:.0} steps/s vs raw step() {:.0} steps/s ({:.3})\nprofile (median ms): sample {:.3}  rollouts {:.2}  update {:.3}  predict {:.2}",
-        report.task, report.samples, report.horizon, report.iterations, report.threads, report.plan_ms_median,
-        report.plan_ms_p95, report.realtime_factor, report.rollout_steps_per_sec, report.raw_steps_per_sec, report.rollout_efficiency,
-        report.profile_ms.sample_ms, report.profile_ms.rollout_ms, report.profile_ms.update_ms, report.profile_ms.predict_ms
+        report.task,
+        report.samples,
+        report.horizon,
+        report.iterations,
+        report.threads,
+        report.plan_ms_median,
+        report.plan_ms_p95,
+        report.realtime_factor,
+        report.rollout_steps_per_sec,
+        report.raw_steps_per_sec,
+        report.rollout_efficiency,
+        report.profile_ms.sample_ms,
+        report.profile_ms.rollout_ms,
+        report.profile_ms.update_ms,
+        report.profile_ms.predict_ms
     );
     report::emit(&human, &report, args.json)
 }

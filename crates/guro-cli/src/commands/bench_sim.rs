@@ -53,9 +53,15 @@ pub fn run(args: &BenchSimArgs) -> Result<()> {
     let report = measure(args)?;
     let human = format!(
         "bench sim | task {} | {} worlds | {} threads\npipeline {:>12.0} physics steps/s ({:.0} per thread)\nraw step {:>12.0} physics steps/s\nefficiency {:.3} | 1 thread {:.0} physics steps/s | scaling {:.2}x",
-        report.task, report.worlds, report.threads, report.physics_steps_per_sec,
-        report.physics_steps_per_sec_per_thread, report.raw_physics_steps_per_sec, report.pipeline_efficiency,
-        report.physics_steps_per_sec_1thread, report.thread_scaling
+        report.task,
+        report.worlds,
+        report.threads,
+        report.physics_steps_per_sec,
+        report.physics_steps_per_sec_per_thread,
+        report.raw_physics_steps_per_sec,
+        report.pipeline_efficiency,
+        report.physics_steps_per_sec_1thread,
+        report.thread_scaling
     );
     report::emit(&human, &report, args.json)
 }

@@ -9,7 +9,7 @@ use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::cli::{MppiFlags, MpcArgs};
+use crate::cli::{MpcArgs, MppiFlags};
 use crate::mcap_log::{Level, RunLog, RunMeta, ns};
 use crate::report::{self, median, percentile};
 
@@ -95,7 +95,8 @@ pub fn run(args: &MpcArgs) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let ep = &args.episode;
     let cfg = mppi_config(&args.mppi, ep.seed)?;
-    let task = Arc::new(crate::commands::sim::build_task(&ep.task, ep.seed, ep.seconds, None, ep.task_config.as_deref())?);
+    let task =
+        Arc::new(crate::commands::sim::build_task(&ep.task, ep.seed, ep.seconds, None, ep.task_config.as_deref())?);
     let meta = RunMeta {
         command: "mpc".into(),
         task: task.name().into(),
@@ -135,9 +136,21 @@ pub fn run(args: &MpcArgs) -> Result<()> {
     };
     let human = format!(
         "mpc | {} seed {} | K {} T {} I {} | {} threads\nprogress {:.2} m  mean vx {:.3} m/s  success {}  fell {}  mean reward {:.4}  length {}\nplan {:.2} ms median, {:.2} ms p95  realtime factor {:.2}{}",
-        report.task, report.seed, report.samples, report.horizon, report.iterations, threads,
-        metrics.progress_m, report.mean_vx, metrics.success, metrics.fell, metrics.mean_reward, metrics.length,
-        report.plan_ms_median, report.plan_ms_p95, report.realtime_factor,
+        report.task,
+        report.seed,
+        report.samples,
+        report.horizon,
+        report.iterations,
+        threads,
+        metrics.progress_m,
+        report.mean_vx,
+        metrics.success,
+        metrics.fell,
+        metrics.mean_reward,
+        metrics.length,
+        report.plan_ms_median,
+        report.plan_ms_p95,
+        report.realtime_factor,
         report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
     );
     report::emit(&human, &report, args.json)
@@ -148,7 +161,12 @@ pub fn run(args: &MpcArgs) -> Result<()> {
 ///
 /// # Errors
 /// Planner or log errors.
-pub fn drive(task: &Arc<LocomotionTask>, cfg: MppiConfig, seed: u64, mut log: Option<&mut RunLog>) -> Result<(EpisodeMetrics, Vec<f64>, u64)> {
+pub fn drive(
+    task: &Arc<LocomotionTask>,
+    cfg: MppiConfig,
+    seed: u64,
+    mut log: Option<&mut RunLog>,
+) -> Result<(EpisodeMetrics, Vec<f64>, u64)> {
     let mut mppi = Mppi::new(task.clone(), cfg)?;
     let mut world = World::new(task.as_ref(), seed, 0);
     let mut plan_ms = Vec::with_capacity(task.max_steps());
@@ -171,7 +189,12 @@ pub fn drive(task: &Arc<LocomotionTask>, cfg: MppiConfig, seed: u64, mut log: Op
         let out = world.step_no_reset(task.as_ref(), &action);
         if let Some(m) = out.finished {
             if let Some(l) = log.as_deref_mut() {
-                l.episode_end(&world, &m, &mut state, json!({ "task": task.name(), "seed": seed, "controller": "mppi" }))?;
+                l.episode_end(
+                    &world,
+                    &m,
+                    &mut state,
+                    json!({ "task": task.name(), "seed": seed, "controller": "mppi" }),
+                )?;
             }
             return Ok((m, plan_ms, planner_steps));
         }

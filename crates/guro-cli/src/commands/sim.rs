@@ -90,8 +90,16 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let sim_seconds = metrics.length as f64 * task.ctrl_dt();
     let human = format!(
         "{} | policy {:?} | {:.2} s simulated in {:.3} s\nreturn {:.3}  mean reward {:.4}  progress {:.3} m  success {}  fell {}  length {}{}",
-        task.name(), args.policy, sim_seconds, wall_s, metrics.return_, metrics.mean_reward, metrics.progress_m,
-        metrics.success, metrics.fell, metrics.length,
+        task.name(),
+        args.policy,
+        sim_seconds,
+        wall_s,
+        metrics.return_,
+        metrics.mean_reward,
+        metrics.progress_m,
+        metrics.success,
+        metrics.fell,
+        metrics.length,
         log_path.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
     );
     let report = SimReport {
@@ -111,7 +119,12 @@ pub fn run(args: &SimArgs) -> Result<()> {
 ///
 /// # Errors
 /// Log write errors.
-pub fn simulate(task: &LocomotionTask, seed: u64, policy: PolicyKind, mut log: Option<&mut RunLog>) -> Result<EpisodeMetrics> {
+pub fn simulate(
+    task: &LocomotionTask,
+    seed: u64,
+    policy: PolicyKind,
+    mut log: Option<&mut RunLog>,
+) -> Result<EpisodeMetrics> {
     let mut world = World::new(task, seed, 0);
     let mut policy = Policy::new(policy, seed);
     let mut action = vec![0.0; task.act_dim()];
@@ -127,7 +140,12 @@ pub fn simulate(task: &LocomotionTask, seed: u64, policy: PolicyKind, mut log: O
         let out = world.step_no_reset(task, &action);
         if let Some(m) = out.finished {
             if let Some(l) = log.as_deref_mut() {
-                l.episode_end(&world, &m, &mut state, json!({ "task": task.name(), "seed": seed, "policy": format!("{:?}", policy.kind()) }))?;
+                l.episode_end(
+                    &world,
+                    &m,
+                    &mut state,
+                    json!({ "task": task.name(), "seed": seed, "policy": format!("{:?}", policy.kind()) }),
+                )?;
             }
             return Ok(m);
         }
