@@ -2,14 +2,16 @@
 //!
 //! Each control step, for iteration i = 0 … I−1:
 //!
-//! 1. sample K action sequences a_k = clip(ā + δ_k, −1, 1) over T control steps, where δ_k is
+//! 1. sample K action sequences a_k = clip(p + ā + δ_k, −1, 1) over T control steps, where p is
+//!    the task's feedforward ([`Task::prior_action`], zero unless the task defines one), ā the
+//!    nominal correction and δ_k is
 //!    a spline through `knots` Gaussian knots of std σ·annealⁱ and δ_0 = 0 (the nominal ā is
 //!    always a sample);
 //! 2. roll each out on the planning model from the current state, adding process noise
 //!    w ~ N(0, σ_w²) to every qvel (and optionally qpos) dimension after each control step, and score
 //!    S_k = Σ_t ℓ(s_{t+1}, a_t, a_{t−1}) + φ(s_T);
-//! 3. weight w_k ∝ exp(−(S_k − min S)/λ) (λ scaled by std(S) when normalised) and set
-//!    ā ← Σ_k w_k a_k.
+//! 3. weight w_k ∝ exp(−(S_k − min S)/λ) (λ scaled by the median − best cost spread when
+//!    normalised) and set ā ← Σ_k w_k (a_k − p).
 //!
 //! The result is the new nominal, its first action, and its predicted trajectory (a
 //! noise-free rollout of ā on the planning model). Between control steps the nominal is
@@ -112,6 +114,7 @@ pub struct Mppi {
     nstate: usize,
     workers: Vec<Worker>,
     nominal: Vec<f64>,
+    prior: Vec<f64>,
     samples: Vec<f64>,
     knots: Vec<f64>,
     costs: Vec<f64>,
@@ -204,6 +207,7 @@ impl Mppi {
             nstate,
             workers: Vec::new(),
             nominal: vec![0.0; t * act_dim],
+            prior: vec![0.0; t * act_dim],
             samples: vec![0.0; k * t * act_dim],
             knots: vec![0.0; k * config.knots * act_dim],
             costs: vec![0.0; k],
@@ -298,6 +302,11 @@ impl Mppi {
         if self.warm {
             shift(&mut self.nominal, self.act_dim);
         }
+        // The task's feedforward for each step of the horizon; the plan is prior + residual.
+        let (a, dt, t0) = (self.act_dim, self.task.ctrl_dt(), data.time());
+        for (j, p) in self.prior.chunks_mut(a).enumerate() {
+            self.task.prior_action(t0 + j as f64 * dt, p);
+        }
         self.plan.iterations.clear();
         self.plan.physics_steps = 0;
         self.plan.timings = PlanTimings::default();
@@ -321,9 +330,9 @@ impl Mppi {
         let sigma = self.config.noise_std * self.config.anneal.powi(it as i32);
         let cfg = &self.config;
         let (step, seed) = (self.step, cfg.seed);
-        let nominal = &self.nominal;
+        let (nominal, prior) = (&self.nominal, &self.prior);
         let t0 = Instant::now();
-        // 1. samples a_k = clip(ā + δ_k)
+        // 1. samples: residuals r_k = ā + δ_k, clipped so that prior + r_k ∈ [−1, 1]
         self.samples.par_chunks_mut(t * a).zip(self.knots.par_chunks_mut(nk * a)).enumerate().for_each(
             |(s, (seq, knots))| {
                 if s == 0 {
@@ -335,8 +344,8 @@ impl Mppi {
                     *x = sigma * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng)
                 });
                 interpolate(knots, a, cfg.interpolation, seq);
-                for (x, n) in seq.iter_mut().zip(nominal) {
-                    *x = (*x + n).clamp(-1.0, 1.0);
+                for ((x, n), p) in seq.iter_mut().zip(nominal).zip(prior) {
+                    *x = (*x + n + p).clamp(-1.0, 1.0) - p;
                 }
             },
         );
@@ -355,8 +364,20 @@ impl Mppi {
                 for (j, (c, seq)) in costs.iter_mut().zip(seqs.chunks(t * a)).enumerate() {
                     let s = block * per + j;
                     let mut rng = (noise > 0.0).then(|| stream(seed, step, it, s, 2));
-                    *c =
-                        rollout(task, model, w, root, seq, last_action, substeps, noise, pos_noise, rng.as_mut(), None);
+                    *c = rollout(
+                        task,
+                        model,
+                        w,
+                        root,
+                        seq,
+                        prior,
+                        last_action,
+                        substeps,
+                        noise,
+                        pos_noise,
+                        rng.as_mut(),
+                        None,
+                    );
                 }
             });
         self.plan.physics_steps += (k * t * self.substeps) as u64;
@@ -409,8 +430,10 @@ impl Mppi {
     fn predict(&mut self, last_action: &[f64]) {
         let t = self.config.horizon;
         let p = &mut self.plan;
-        p.actions.copy_from_slice(&self.nominal);
-        p.action.copy_from_slice(&self.nominal[..self.act_dim]);
+        for ((x, r), q) in p.actions.iter_mut().zip(&self.nominal).zip(&self.prior) {
+            *x = r + q;
+        }
+        p.action.copy_from_slice(&p.actions[..self.act_dim]);
         let rec = Record {
             costs: &mut p.costs,
             states: &mut p.states,
@@ -423,6 +446,7 @@ impl Mppi {
             &mut self.workers[0],
             &self.root,
             &self.nominal,
+            &self.prior,
             last_action,
             self.substeps,
             0.0,
@@ -453,6 +477,7 @@ fn rollout(
     w: &mut Worker,
     root: &[f64],
     seq: &[f64],
+    prior: &[f64],
     last_action: &[f64],
     substeps: usize,
     noise: f64,
@@ -476,7 +501,9 @@ fn rollout(
     let mut total = 0.0;
     let unstable = state::instabilities(&w.data);
     for t in 0..horizon {
-        w.action.copy_from_slice(&seq[t * a..(t + 1) * a]);
+        for ((x, r), p) in w.action.iter_mut().zip(&seq[t * a..(t + 1) * a]).zip(&prior[t * a..(t + 1) * a]) {
+            *x = r + p;
+        }
         task.apply_action(&mut w.data, &w.action);
         for _ in 0..substeps {
             w.data.step();

@@ -244,3 +244,87 @@ fn every_interpolation_plans() {
         assert!(plan.action.iter().all(|a| a.abs() <= 1.0));
     }
 }
+
+/// The point mass with a feedforward that pushes along +x, fading over time.
+struct Pushed(PointMass);
+
+impl Task for Pushed {
+    fn name(&self) -> &str {
+        "pushed-point-mass"
+    }
+    fn description(&self) -> &str {
+        "test task with a prior"
+    }
+    fn model(&self) -> &Arc<MjModel> {
+        self.0.model()
+    }
+    fn scene_xml(&self) -> &str {
+        ""
+    }
+    fn act_dim(&self) -> usize {
+        2
+    }
+    fn obs_dim(&self) -> usize {
+        4
+    }
+    fn substeps(&self) -> usize {
+        2
+    }
+    fn max_steps(&self) -> usize {
+        1000
+    }
+    fn reset(&self, data: &mut Data, rng: &mut SimRng) {
+        self.0.reset(data, rng);
+    }
+    fn apply_action(&self, data: &mut Data, action: &[f64]) {
+        self.0.apply_action(data, action);
+    }
+    fn observe(&self, data: &Data, last: &[f64], out: &mut [f64]) {
+        self.0.observe(data, last, out);
+    }
+    fn stage_cost(&self, data: &Data, action: &[f64], last: &[f64]) -> f64 {
+        self.0.stage_cost(data, action, last)
+    }
+    fn prior_action(&self, time: f64, out: &mut [f64]) {
+        out[0] = 0.8 * (-time).exp();
+        out[1] = 0.0;
+    }
+    fn terminated(&self, _data: &Data) -> bool {
+        false
+    }
+    fn progress(&self, data: &Data) -> f64 {
+        data.qpos()[0]
+    }
+    fn success(&self, _p: f64, _fell: bool) -> bool {
+        true
+    }
+}
+
+#[test]
+fn plans_are_the_task_prior_plus_the_planned_correction() {
+    let task: Arc<dyn Task> = Arc::new(Pushed(PointMass::new()));
+    // the nominal alone, no noise: the plan is exactly the prior
+    let mut mppi = Mppi::new(task.clone(), MppiConfig { samples: 1, noise_std: 0.0, ..exact(0.0) }).unwrap();
+    let data = new_data(task.model());
+    let plan = mppi.plan(&data, &[0.0, 0.0]).unwrap().clone();
+    let mut p = [0.0; 2];
+    for t in 0..20 {
+        task.prior_action(t as f64 * task.ctrl_dt(), &mut p);
+        assert_eq!(&plan.actions[2 * t..2 * t + 2], &p);
+    }
+    // with sampling, the prediction still replays exactly and actions stay in bounds
+    let mut mppi = Mppi::new(task.clone(), exact(0.0)).unwrap();
+    let mut data = new_data(task.model());
+    let plan = mppi.plan(&data, &[0.0, 0.0]).unwrap().clone();
+    assert!(plan.actions.iter().all(|a| a.abs() <= 1.0));
+    let n = guro_sim::state::state_size(task.model());
+    let mut s = Vec::new();
+    for t in 0..20 {
+        task.apply_action(&mut data, &plan.actions[2 * t..2 * t + 2]);
+        for _ in 0..2 {
+            data.step();
+        }
+        guro_sim::state::capture(&data, &mut s);
+        assert_eq!(s, plan.states[(t + 1) * n..(t + 2) * n].to_vec());
+    }
+}

@@ -21,6 +21,7 @@
 //! ℓ = w_vx (v_x − v_x*)² + w_vy (v_y − v_y*)² + w_yaw (ω_z − ω_z*)²
 //!   + w_h (h − h*)² + w_up (g_x² + g_y²) + w_q ‖q − q_home‖²
 //!   + w_τ Σ (τ_i / τ_max,i)² + w_Δa ‖a_t − a_{t−1}‖² + w_slip Σ_stance feet ‖v_f,xy‖²
+//!   + w_bal ‖c_xy + v_xy √(h/g) − mean foot_xy‖²
 //!   + w_gait Σ_feet (z_f − z_f*(t))²
 //!   + w_fall · 1[terminated]
 //!
@@ -93,6 +94,9 @@ pub struct CostWeights {
     pub effort: f64,
     /// w_Δa, action rate. Default 0.05.
     pub action_rate: f64,
+    /// w_bal, balance (MJPC): squared horizontal distance between the capture point
+    /// (trunk position + velocity·√(h/g)) and the mean foot position. Default 0 (off).
+    pub balance: f64,
     /// w_slip, horizontal speed of feet touching the ground (stance feet should not skate).
     /// Default 0 (off): in a first sweep it made MPPI faster on flat ground but less stable,
     /// see BENCHMARKS.md.
@@ -117,6 +121,7 @@ impl Default for CostWeights {
             effort: 0.02,
             action_rate: 0.05,
             foot_slip: 0.0,
+            balance: 0.0,
             gait: 60.0,
             fall: 50.0,
         }
@@ -133,11 +138,16 @@ pub struct GaitConfig {
     pub duty: f64,
     /// Swing foot clearance at mid-swing (m). Default 0.03.
     pub amplitude: f64,
+    /// Feedforward stepping pattern ([`Task::prior_action`]): calf flexion at mid-swing, in
+    /// action units (× action_scale rad). Default 0 (no prior).
+    pub prior_calf: f64,
+    /// Feedforward stepping pattern: thigh flexion at mid-swing, in action units. Default 0.
+    pub prior_thigh: f64,
 }
 
 impl Default for GaitConfig {
     fn default() -> Self {
-        Self { frequency: 2.0, duty: 0.45, amplitude: 0.03 }
+        Self { frequency: 2.0, duty: 0.45, amplitude: 0.03, prior_calf: 0.0, prior_thigh: 0.0 }
     }
 }
 
@@ -318,9 +328,12 @@ impl LocomotionConfig {
             ("cost.effort", c.effort),
             ("cost.action_rate", c.action_rate),
             ("cost.foot_slip", c.foot_slip),
+            ("cost.balance", c.balance),
             ("cost.gait", c.gait),
             ("cost.fall", c.fall),
             ("gait.amplitude", self.gait.amplitude),
+            ("gait.prior_calf", self.gait.prior_calf),
+            ("gait.prior_thigh", self.gait.prior_thigh),
             ("reset.joint_noise", self.reset.joint_noise),
             ("reset.joint_vel_noise", self.reset.joint_vel_noise),
             ("reset.yaw_noise", self.reset.yaw_noise),
@@ -360,6 +373,8 @@ pub struct CostTerms {
     pub action_rate: f64,
     /// Σ over feet within 1 cm of the ground of their horizontal speed².
     pub foot_slip: f64,
+    /// ‖capture point − mean foot position‖² (horizontal).
+    pub balance: f64,
     /// Σ_feet (z_f − z_f*)².
     pub gait: f64,
     /// 1 if the state is a failure state.
@@ -379,6 +394,7 @@ impl CostTerms {
             + w.effort * self.effort
             + w.action_rate * self.action_rate
             + w.foot_slip * self.foot_slip
+            + w.balance * self.balance
             + w.gait * self.gait
             + w.fall * self.fall
     }
@@ -494,9 +510,10 @@ impl LocomotionTask {
         Base { pos, rot, vel, ang, gravity }
     }
 
-    /// Target clearance of each foot at time `t` (trot: FR+RL, then FL+RR).
+    /// Swing profile of each foot at time `t`, in [0, 1]: 0 in stance, sin(π·s) over the
+    /// swing part s ∈ [0, 1] of the cycle (trot: FR+RL, then FL+RR).
     #[must_use]
-    pub fn gait_targets(&self, t: f64) -> [f64; 4] {
+    pub fn swing_profile(&self, t: f64) -> [f64; 4] {
         const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 0.0];
         let g = &self.config.gait;
         let mut out = [0.0; 4];
@@ -504,10 +521,16 @@ impl LocomotionTask {
             let phase = (t * g.frequency + off).rem_euclid(1.0);
             if phase >= g.duty {
                 let s = (phase - g.duty) / (1.0 - g.duty);
-                out[k] = g.amplitude * (std::f64::consts::PI * s).sin();
+                out[k] = (std::f64::consts::PI * s).sin();
             }
         }
         out
+    }
+
+    /// Target clearance of each foot at time `t` (m): `gait.amplitude ×` [`Self::swing_profile`].
+    #[must_use]
+    pub fn gait_targets(&self, t: f64) -> [f64; 4] {
+        self.swing_profile(t).map(|s| s * self.config.gait.amplitude)
     }
 
     /// Clearance of each foot sphere over the terrain under it (m), [`LEGS`] order.
@@ -583,6 +606,19 @@ impl LocomotionTask {
         };
         let foot_slip = if self.config.cost.foot_slip > 0.0 { self.foot_slip(data) } else { 0.0 };
         let height = b.pos.z - self.terrain.height(b.pos.x, b.pos.y);
+        let balance = if self.config.cost.balance > 0.0 {
+            let feet = data.geom_xpos();
+            let (mut fx, mut fy) = (0.0, 0.0);
+            for &g in &self.idx.foot_geoms {
+                fx += feet[g][0] / 4.0;
+                fy += feet[g][1] / 4.0;
+            }
+            let v = data.qvel();
+            let tc = (height.max(0.05) / 9.81).sqrt();
+            (b.pos.x + v[0] * tc - fx).powi(2) + (b.pos.y + v[1] * tc - fy).powi(2)
+        } else {
+            0.0
+        };
         CostTerms {
             forward_velocity: (b.vel.x - cmd.vx).powi(2),
             lateral_velocity: (b.vel.y - cmd.vy).powi(2),
@@ -593,6 +629,7 @@ impl LocomotionTask {
             effort,
             action_rate,
             foot_slip,
+            balance,
             gait,
             fall: if self.failed(data, &b) { 1.0 } else { 0.0 },
         }
@@ -711,6 +748,16 @@ impl Task for LocomotionTask {
 
     fn stage_cost(&self, data: &Data, action: &[f64], last_action: &[f64]) -> f64 {
         self.cost_terms(data, action, last_action).weighted(&self.config.cost)
+    }
+
+    fn prior_action(&self, time: f64, out: &mut [f64]) {
+        let g = &self.config.gait;
+        let swing = self.swing_profile(time);
+        for (leg, s) in swing.iter().enumerate() {
+            out[3 * leg] = 0.0;
+            out[3 * leg + 1] = g.prior_thigh * s;
+            out[3 * leg + 2] = -g.prior_calf * s;
+        }
     }
 
     fn terminal_cost(&self, data: &Data) -> f64 {

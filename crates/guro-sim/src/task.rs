@@ -85,6 +85,12 @@ pub trait Task: Send + Sync {
     /// previous action was `last_action`). The reward is −ℓ.
     fn stage_cost(&self, data: &Data, action: &[f64], last_action: &[f64]) -> f64;
 
+    /// A feedforward action for time `time` (s) that planners may add their corrections to
+    /// (e.g. a stepping pattern); default all zeros. Writes `act_dim` values into `out`.
+    fn prior_action(&self, _time: f64, out: &mut [f64]) {
+        out.iter_mut().for_each(|a| *a = 0.0);
+    }
+
     /// Terminal cost of a planning horizon ending in `data` (default: no terminal cost).
     fn terminal_cost(&self, _data: &Data) -> f64 {
         0.0
