@@ -1,6 +1,7 @@
 //! Prints planner statistics while MPPI drives the robot (a tuning aid).
 use guro_mpc::{Mppi, MppiConfig};
 use guro_sim::{LocomotionConfig, LocomotionTask, World, scene::RobotSource};
+// usage: walk_debug [task] [gait weight] [noise std] [process noise]
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let task_name = args.get(1).cloned().unwrap_or("flat".into());

@@ -118,10 +118,10 @@ impl MppiConfig {
         if !(self.process_noise.is_finite() && self.process_noise >= 0.0) {
             return bad("process_noise", "a finite value ≥ 0");
         }
-        if let Some(dt) = self.planner_dt {
-            if !(dt.is_finite() && dt > 0.0) {
-                return bad("planner_dt", "a finite timestep > 0 s");
-            }
+        if let Some(dt) = self.planner_dt
+            && !(dt.is_finite() && dt > 0.0)
+        {
+            return bad("planner_dt", "a finite timestep > 0 s");
         }
         if self.planner_solver_iterations == Some(0) {
             return bad("planner_solver_iterations", "at least 1");

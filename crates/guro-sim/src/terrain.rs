@@ -165,7 +165,7 @@ impl Terrain {
     #[must_use]
     pub fn platform_start(&self) -> Option<f64> {
         (self.config.kind == TerrainKind::Stairs)
-            .then(|| self.config.first_step + self.config.steps as f64 * self.config.tread)
+            .then_some(self.config.first_step + self.config.steps as f64 * self.config.tread)
     }
 
     /// Unit vector of "forward" for progress: +x, or up the slope on the incline.

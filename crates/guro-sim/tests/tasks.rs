@@ -167,8 +167,7 @@ fn malformed_robot_file_names_the_file_and_mujocos_message() {
 
 #[test]
 fn invalid_task_config_names_the_key() {
-    let mut cfg = LocomotionConfig::default();
-    cfg.ctrl_dt = 0.021;
+    let cfg = LocomotionConfig { ctrl_dt: 0.021, ..Default::default() };
     let err = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap_err();
     assert!(err.to_string().contains("ctrl_dt"), "{err}");
     let mut cfg = LocomotionConfig::default();
