@@ -11,6 +11,11 @@ fn run_json(args: &[&str]) -> serde_json::Value {
     last_json(&guro().args(args).assert().success().get_output().stdout.clone())
 }
 
+/// Runs `cmd`, expects failure, returns stderr.
+fn stderr_of_failure(cmd: &mut Command) -> String {
+    String::from_utf8_lossy(&cmd.assert().failure().get_output().stderr).to_string()
+}
+
 fn last_json(out: &[u8]) -> serde_json::Value {
     let text = String::from_utf8_lossy(out);
     let line = text.lines().last().expect("no output");
@@ -203,38 +208,16 @@ fn task_config_overrides_and_rejects_unknown_keys() {
     assert_eq!(v["length"], 10);
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "[terrain]\nfrictoin = 0.5\n").unwrap();
-    let out = guro()
-        .args(["sim", "--task", "flat", "--task-config"])
-        .arg(&bad)
-        .assert()
-        .failure()
-        .get_output()
-        .stderr
-        .clone();
-    let err = String::from_utf8_lossy(&out);
+    let err = stderr_of_failure(guro().args(["sim", "--task", "flat", "--task-config"]).arg(&bad));
     assert!(err.contains("terrain.frictoin") && err.contains("bad.toml"), "{err}");
     let nan = dir.path().join("nan.toml");
     std::fs::write(&nan, "[cost]\nheight = nan\n").unwrap();
-    let out = guro()
-        .args(["sim", "--task", "flat", "--task-config"])
-        .arg(&nan)
-        .assert()
-        .failure()
-        .get_output()
-        .stderr
-        .clone();
-    assert!(String::from_utf8_lossy(&out).contains("cost.height"), "{}", String::from_utf8_lossy(&out));
+    let err = stderr_of_failure(guro().args(["sim", "--task", "flat", "--task-config"]).arg(&nan));
+    assert!(err.contains("cost.height"), "{err}");
     let broken = dir.path().join("broken.toml");
     std::fs::write(&broken, "[cost\n").unwrap();
-    let out = guro()
-        .args(["sim", "--task", "flat", "--task-config"])
-        .arg(&broken)
-        .assert()
-        .failure()
-        .get_output()
-        .stderr
-        .clone();
-    assert!(String::from_utf8_lossy(&out).contains("broken.toml"));
+    let err = stderr_of_failure(guro().args(["sim", "--task", "flat", "--task-config"]).arg(&broken));
+    assert!(err.contains("broken.toml"), "{err}");
 }
 
 #[test]
