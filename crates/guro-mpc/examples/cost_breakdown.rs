@@ -1,0 +1,38 @@
+//! Mean weighted stage-cost terms while MPPI drives the robot (a tuning aid):
+//! `cargo run --release -p guro-mpc --example cost_breakdown -- flat 200`
+use guro_mpc::{Mppi, MppiConfig};
+use guro_sim::{World, make_task};
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let name = args.next().unwrap_or_else(|| "flat".into());
+    let steps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(200);
+    let task = make_task(&name, 0).unwrap();
+    let w = task.config().cost;
+    let mut mppi = Mppi::new(task.clone(), MppiConfig::default()).unwrap();
+    let mut world = World::new(task.as_ref(), 0, 0);
+    let mut sum = [0.0; 12];
+    let names = [
+        "forward_velocity", "lateral_velocity", "yaw_rate", "height", "upright", "posture", "effort",
+        "action_rate", "foot_slip", "balance", "gait", "fall",
+    ];
+    for _ in 0..steps {
+        let last = world.last_action().to_vec();
+        let a = mppi.plan(world.data(), &last).unwrap().action.clone();
+        world.step_no_reset(task.as_ref(), &a);
+        let t = task.cost_terms(world.data(), &a, &last);
+        let v = [
+            w.forward_velocity * t.forward_velocity, w.lateral_velocity * t.lateral_velocity, w.yaw_rate * t.yaw_rate,
+            w.height * t.height, w.upright * t.upright, w.posture * t.posture, w.effort * t.effort,
+            w.action_rate * t.action_rate, w.foot_slip * t.foot_slip, w.balance * t.balance, w.gait * t.gait,
+            w.fall * t.fall,
+        ];
+        for (s, x) in sum.iter_mut().zip(v) {
+            *s += x / steps as f64;
+        }
+    }
+    for (n, s) in names.iter().zip(sum) {
+        println!("{n:>18} {s:.4}");
+    }
+    println!("progress {:.2} m", world.data().qpos()[0]);
+}
