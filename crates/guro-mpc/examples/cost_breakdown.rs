@@ -13,8 +13,18 @@ fn main() {
     let mut world = World::new(task.as_ref(), 0, 0);
     let mut sum = [0.0; 12];
     let names = [
-        "forward_velocity", "lateral_velocity", "yaw_rate", "height", "upright", "posture", "effort",
-        "action_rate", "foot_slip", "balance", "gait", "fall",
+        "forward_velocity",
+        "lateral_velocity",
+        "yaw_rate",
+        "height",
+        "upright",
+        "posture",
+        "effort",
+        "action_rate",
+        "foot_slip",
+        "balance",
+        "gait",
+        "fall",
     ];
     for _ in 0..steps {
         let last = world.last_action().to_vec();
@@ -22,9 +32,17 @@ fn main() {
         world.step_no_reset(task.as_ref(), &a);
         let t = task.cost_terms(world.data(), &a, &last);
         let v = [
-            w.forward_velocity * t.forward_velocity, w.lateral_velocity * t.lateral_velocity, w.yaw_rate * t.yaw_rate,
-            w.height * t.height, w.upright * t.upright, w.posture * t.posture, w.effort * t.effort,
-            w.action_rate * t.action_rate, w.foot_slip * t.foot_slip, w.balance * t.balance, w.gait * t.gait,
+            w.forward_velocity * t.forward_velocity,
+            w.lateral_velocity * t.lateral_velocity,
+            w.yaw_rate * t.yaw_rate,
+            w.height * t.height,
+            w.upright * t.upright,
+            w.posture * t.posture,
+            w.effort * t.effort,
+            w.action_rate * t.action_rate,
+            w.foot_slip * t.foot_slip,
+            w.balance * t.balance,
+            w.gait * t.gait,
             w.fall * t.fall,
         ];
         for (s, x) in sum.iter_mut().zip(v) {

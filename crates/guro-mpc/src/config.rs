@@ -16,43 +16,43 @@ pub enum Interpolation {
     Cubic,
 }
 
-/// MPPI configuration. Defaults in brackets.
+/// MPPI configuration, with each field's default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MppiConfig {
-    /// Sampled control sequences per iteration, the nominal included [64].
+    /// Sampled control sequences per iteration, the nominal included (default 64).
     pub samples: usize,
-    /// Horizon in control steps [25, the paper's value].
+    /// Horizon in control steps (default 25, the paper's value).
     pub horizon: usize,
-    /// Spline knots of the exploration noise over the horizon [6]; capped at the horizon.
+    /// Spline knots of the exploration noise over the horizon (default 6); capped at the horizon.
     pub knots: usize,
-    /// Interpolation between knots [cubic].
+    /// Interpolation between knots (default cubic).
     pub interpolation: Interpolation,
-    /// Exploration noise standard deviation σ, in action units [0.3, i.e. 0.15 rad on the
-    /// joint targets].
+    /// Exploration noise standard deviation σ, in action units (default 0.3, i.e. 0.15 rad on
+    /// the joint targets).
     pub noise_std: f64,
-    /// Temperature λ of the importance weights exp(−(S − S_min)/λ) [0.1].
+    /// Temperature λ of the importance weights exp(−(S − S_min)/λ) (default 0.1).
     pub temperature: f64,
     /// Multiply λ by the spread of the sample costs, median − best (a scale-free temperature,
-    /// robust to a few catastrophic samples) [true].
+    /// robust to a few catastrophic samples) (default true).
     pub normalize_temperature: bool,
-    /// Refinement iterations per control step [1]; iteration i uses σ·anneal^i (DIAL-MPC).
+    /// Refinement iterations per control step (default 1); iteration i uses σ·anneal^i (DIAL-MPC).
     pub iterations: usize,
-    /// Noise factor between refinement iterations [0.5].
+    /// Noise factor between refinement iterations (default 0.5).
     pub anneal: f64,
     /// Standard deviation of the process noise added to every qvel dimension of the planning
-    /// model after each control step [0.01, the paper's model uncertainty; 0 = off].
+    /// model after each control step (default 0.01, the paper's model uncertainty; 0 = off).
     pub process_noise: f64,
-    /// Also perturb every qpos dimension (integrated on the manifold) [false: with 0.01 per
-    /// control step on positions the samples drift by centimetres over the horizon and the
-    /// planner stops walking — see BENCHMARKS.md].
+    /// Also perturb every qpos dimension (integrated on the manifold) (default false: with 0.01
+    /// per control step on positions the samples drift by centimetres over the horizon and the
+    /// planner stops walking — see BENCHMARKS.md).
     pub process_noise_on_qpos: bool,
-    /// Physics timestep of the planning model (s) [0.01: two physics steps per control step; 0.02 is unstable with the AlienGo servos];
-    /// `None` = the simulation's own timestep.
+    /// Physics timestep of the planning model in s (default 0.01: two physics steps per control
+    /// step; 0.02 is unstable with the AlienGo servos); `None` = the simulation's own timestep.
     pub planner_dt: Option<f64>,
-    /// Constraint-solver iterations of the planning model [4] (`None`: the model's own).
+    /// Constraint-solver iterations of the planning model (default 4; `None`: the model's own).
     pub planner_solver_iterations: Option<usize>,
-    /// Seed of the sampling and process noise [0].
+    /// Seed of the sampling and process noise (default 0).
     pub seed: u64,
 }
 

@@ -53,7 +53,4 @@ pub enum MpcError {
         /// Actual length.
         got: usize,
     },
-    /// The planning model could not be made.
-    #[error("cannot build the planning model: {0}")]
-    Model(String),
 }

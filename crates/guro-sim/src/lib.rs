@@ -32,7 +32,7 @@
 #![warn(missing_docs)]
 
 mod error;
-mod locomotion;
+pub mod locomotion;
 pub mod robot;
 pub mod scene;
 pub mod state;

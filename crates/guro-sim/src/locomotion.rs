@@ -23,7 +23,7 @@
 //!   + w_τ Σ (τ_i / τ_max,i)² + w_Δa ‖a_t − a_{t−1}‖² + w_slip Σ_stance feet ‖v_f,xy‖²
 //!   + w_bal ‖c_xy + v_xy √(h/g) − mean foot_xy‖²
 //!   + w_gait Σ_feet (z_f − z_f*(t))²
-//!   + w_fall · 1[terminated]
+//!   + w_fall · 1\[terminated\]
 //!
 //! with body-frame velocities v, ω; h the trunk height over the terrain under it; g the
 //! projected gravity; z_f the clearance of each foot over the terrain and z_f* a trot
@@ -533,7 +533,7 @@ impl LocomotionTask {
         self.swing_profile(t).map(|s| s * self.config.gait.amplitude)
     }
 
-    /// Clearance of each foot sphere over the terrain under it (m), [`LEGS`] order.
+    /// Clearance of each foot sphere over the terrain under it (m), [`crate::robot::LEGS`] order.
     #[must_use]
     pub fn foot_clearance(&self, data: &Data) -> [f64; 4] {
         let xpos = data.geom_xpos();
