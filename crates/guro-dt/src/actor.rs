@@ -1,0 +1,103 @@
+//! Online inference: a rolling context of the last K steps.
+
+use std::collections::VecDeque;
+
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
+
+use crate::{DecisionTransformer, ObsNormalizer, Window};
+
+/// Acts with a Decision Transformer step by step: give it the observation and the reward of
+/// the last step, get the action (the mean, clamped to [−1, 1]).
+///
+/// The return-to-go starts at `target_return` and decreases by each reward received, as in
+/// Chen et al. 2021.
+#[derive(Debug)]
+pub struct Actor {
+    model: DecisionTransformer,
+    normalizer: ObsNormalizer,
+    context: usize,
+    state_dim: usize,
+    act_dim: usize,
+    max_timestep: usize,
+    rtg: f32,
+    t: usize,
+    steps: VecDeque<(Vec<f32>, Vec<f32>, f32, usize)>,
+    device: Device,
+}
+
+impl Actor {
+    /// An actor for `model` (put in inference mode) starting an episode.
+    #[must_use]
+    pub fn new(
+        model: DecisionTransformer,
+        normalizer: ObsNormalizer,
+        config: &crate::DecisionTransformerConfig,
+        target_return: f32,
+        device: &Device,
+    ) -> Self {
+        Self {
+            model,
+            normalizer,
+            context: config.context,
+            state_dim: config.state_dim,
+            act_dim: config.act_dim,
+            max_timestep: config.max_timestep,
+            rtg: target_return,
+            t: 0,
+            steps: VecDeque::with_capacity(config.context),
+            device: device.clone(),
+        }
+    }
+
+    /// Starts a new episode with the given target return.
+    pub fn reset(&mut self, target_return: f32) {
+        self.rtg = target_return;
+        self.t = 0;
+        self.steps.clear();
+    }
+
+    /// The action for `observation`; `reward` is the reward received for the previous action
+    /// (ignored on the first step).
+    ///
+    /// # Panics
+    /// If `observation` does not have `state_dim` values.
+    pub fn act(&mut self, observation: &[f64], reward: f64) -> Vec<f64> {
+        assert_eq!(observation.len(), self.state_dim, "observation size");
+        if self.t > 0 {
+            self.rtg -= reward as f32;
+        }
+        let mut s: Vec<f32> = observation.iter().map(|&v| v as f32).collect();
+        self.normalizer.apply(&mut s);
+        if self.steps.len() == self.context {
+            self.steps.pop_front();
+        }
+        self.steps.push_back((s, vec![0.0; self.act_dim], self.rtg, self.t.min(self.max_timestep - 1)));
+        let (k, sd, ad) = (self.context, self.state_dim, self.act_dim);
+        let pad = k - self.steps.len();
+        let (mut st, mut ac, mut r) = (vec![0f32; k * sd], vec![0f32; k * ad], vec![0f32; k]);
+        let (mut ts, mut m) = (vec![0i64; k], vec![false; k]);
+        for (j, (s, a, g, t)) in self.steps.iter().enumerate() {
+            let p = pad + j;
+            st[p * sd..(p + 1) * sd].copy_from_slice(s);
+            ac[p * ad..(p + 1) * ad].copy_from_slice(a);
+            r[p] = *g;
+            ts[p] = *t as i64;
+            m[p] = true;
+        }
+        let w = Window {
+            states: Tensor::from_data(TensorData::new(st, [1, k, sd]), &self.device),
+            actions: Tensor::from_data(TensorData::new(ac, [1, k, ad]), &self.device),
+            returns_to_go: Tensor::from_data(TensorData::new(r, [1, k, 1]), &self.device),
+            timesteps: Tensor::<2, Int>::from_data(TensorData::new(ts, [1, k]), &self.device),
+            mask: Tensor::<2, Bool>::from_data(TensorData::new(m, [1, k]), &self.device),
+        };
+        let mean = self.model.forward(&w).mean.narrow(1, k - 1, 1);
+        let action: Vec<f32> = mean.into_data().try_to_vec::<f32>().unwrap_or_else(|_| vec![0.0; ad]);
+        let action: Vec<f32> = action.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
+        if let Some(last) = self.steps.back_mut() {
+            last.1.copy_from_slice(&action);
+        }
+        self.t += 1;
+        action.iter().map(|&a| f64::from(a)).collect()
+    }
+}

@@ -1,0 +1,29 @@
+//! # guro-optim — GuRO's optimiser, generic over burn modules
+//!
+//! The paper's Section IV-C, one function per equation:
+//!
+//! | equation | here |
+//! |---|---|
+//! | dual update of β = log α | [`EntropyDual::update`] |
+//! | ĝ, sampled-action gradient | [`PolicyObjective::sampled_nll`] + [`RiemannianTrustRegion::step`] |
+//! | Ĝ = mT (ĝ⊙ĝ + ε) | [`instantaneous_metric`] |
+//! | Ḡ_k = λ Ḡ_{k−1} + (1 − λ) Ĝ | [`ema_metric`] |
+//! | grad L = Ḡ^† ⊙ ∇L | [`riemannian_direction`] |
+//! | θ ← θ − η Ḡ^† ⊙ ∇L, KL backtracking | [`kl_line_search`] |
+//!
+//! The optimiser knows nothing about transformers: a caller implements [`PolicyObjective`]
+//! for its model and batch. [`Optimizer`] puts the ablations (burn's Adam and SGD) behind the
+//! same interface, with the same entropy dual and loss.
+#![warn(missing_docs)]
+
+mod dual;
+mod metric;
+pub mod params;
+mod trust_region;
+
+pub use dual::EntropyDual;
+pub use metric::{DiagonalMetric, MetricConfig, MetricStats, ema_metric, instantaneous_metric};
+pub use trust_region::{
+    Optimizer, OptimizerKind, PolicyObjective, RiemannianTrustRegion, StepReport, TrustRegionConfig, kl_line_search,
+    riemannian_direction,
+};

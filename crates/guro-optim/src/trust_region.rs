@@ -1,0 +1,280 @@
+//! Algorithm 1's update: entropy dual, metric, Euclidean gradient, Riemannian direction and the
+//! KL trust-region backtracking line search — one named function per equation.
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, SgdConfig};
+use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{ParamTensors, add_scaled, flat_grads};
+use crate::{DiagonalMetric, EntropyDual, MetricConfig, MetricStats};
+
+/// What the optimiser needs to know about a policy and a batch, and nothing else: a caller
+/// (e.g. the Decision Transformer trainer) implements it for its model and mini-batch.
+pub trait PolicyObjective<M: Module> {
+    /// Mean entropy of π_θ over the batch's action tokens (no graph needed).
+    fn mean_entropy(&self, model: &M) -> f64;
+    /// mean −log π_θ(â | τ) at actions â sampled from the current policy once per iteration
+    /// (inputs stay the dataset tokens), with its graph — the objective of ĝ (Eq. `gradient`).
+    fn sampled_nll(&self, model: &M) -> Tensor<1>;
+    /// L(θ) = mean[−log π_θ(a | τ) + α(δ_H − H(π_θ(·|τ)))] over the batch tokens, with its graph
+    /// (Eq. `nll_regularized`).
+    fn loss(&self, model: &M, alpha: f64, target_entropy: f64) -> Tensor<1>;
+    /// mean KL(π_ref ‖ π_model) over the batch tokens, π_ref being the policy before this
+    /// iteration (Eq. `mini_batch_kl`).
+    fn kl_from_reference(&self, model: &M) -> f64;
+    /// Number of unpadded action tokens mT.
+    fn tokens(&self) -> usize;
+}
+
+/// Trust-region settings (paper values).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrustRegionConfig {
+    /// δ_KL (paper: 0.01).
+    pub max_kl: f64,
+    /// Contraction factor c (paper: 0.8).
+    pub contraction: f64,
+    /// η_θ, re-initialised every iteration (paper sweeps 1e-5–1e-3; default 1e-4).
+    pub initial_step: f64,
+    /// Most step sizes tried per iteration (default 20).
+    pub max_backtracks: usize,
+    /// Start from the TRPO step √(2δ_KL / dᵀḠd) instead of η_θ (off by default).
+    pub trpo_initial_step: bool,
+    /// Clip each coordinate of the direction to ±this value, as in Sophia (off by default).
+    pub clip: Option<f64>,
+}
+
+impl Default for TrustRegionConfig {
+    fn default() -> Self {
+        Self {
+            max_kl: 0.01,
+            contraction: 0.8,
+            initial_step: 1e-4,
+            max_backtracks: 20,
+            trpo_initial_step: false,
+            clip: None,
+        }
+    }
+}
+
+/// What one optimiser iteration did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepReport {
+    /// A step was taken (always true for Adam and SGD).
+    pub accepted: bool,
+    /// Step sizes rejected before the accepted one (or all tried, if none was accepted).
+    pub backtracks: usize,
+    /// The final step size η.
+    pub step_size: f64,
+    /// mean KL(π_old ‖ π_new) of the taken step (0 if rejected).
+    pub kl: f64,
+    /// L(θ) before the step.
+    pub loss_before: f64,
+    /// L(θ) after the step.
+    pub loss_after: f64,
+    /// α used in the loss.
+    pub alpha: f64,
+    /// Mean policy entropy before the step.
+    pub entropy: f64,
+    /// Diagonal metric summary (Riemannian only).
+    pub metric: MetricStats,
+}
+
+/// Eq. (`riemannian_grad`) with the diagonal metric: d = −Ḡ^† ⊙ ∇L (optionally clipped).
+#[must_use]
+pub fn riemannian_direction(metric: &DiagonalMetric, euclidean: &ParamTensors, clip: Option<f64>) -> ParamTensors {
+    metric
+        .precondition(euclidean)
+        .into_iter()
+        .map(|(id, t)| {
+            let d = t.neg();
+            (
+                id,
+                match clip {
+                    Some(c) => d.clamp(-c, c),
+                    None => d,
+                },
+            )
+        })
+        .collect()
+}
+
+/// dᵀ Ḡ d, for the TRPO-style initial step.
+fn quadratic_form(metric: &DiagonalMetric, d: &ParamTensors) -> f64 {
+    d.iter()
+        .filter_map(|(id, t)| metric.get(id).map(|g| (g * t.clone().powi_scalar(2)).sum().into_scalar::<f32>() as f64))
+        .sum()
+}
+
+/// Eq. (`covariant`) inside the backtracking loop: θ' = θ + η d with η ← c·η until
+/// mean KL(π_θ ‖ π_θ') ≤ δ_KL, at most `max_backtracks` tries. Returns the new module (or the
+/// original one, unchanged, if no step size was accepted), the accepted η, the KL and the
+/// number of rejected tries.
+pub fn kl_line_search<M: Module, O: PolicyObjective<M>>(
+    model: M,
+    direction: &ParamTensors,
+    initial_step: f64,
+    config: &TrustRegionConfig,
+    objective: &O,
+) -> (M, Option<(f64, f64)>, usize) {
+    let mut eta = initial_step;
+    for tried in 0..config.max_backtracks {
+        let candidate = add_scaled(model.clone(), direction, eta);
+        let kl = objective.kl_from_reference(&candidate);
+        if kl.is_finite() && kl <= config.max_kl {
+            return (candidate, Some((eta, kl)), tried);
+        }
+        eta *= config.contraction;
+    }
+    (model, None, config.max_backtracks)
+}
+
+/// GuRO's optimiser: entropy dual + diagonal Riemannian metric + KL trust region.
+#[derive(Debug, Clone)]
+pub struct RiemannianTrustRegion {
+    /// The entropy dual.
+    pub dual: EntropyDual,
+    /// Ḡ.
+    pub metric: DiagonalMetric,
+    /// Trust-region settings.
+    pub config: TrustRegionConfig,
+}
+
+impl RiemannianTrustRegion {
+    /// With the paper's defaults: δ_H 0.2, η_β 1e-3, α₀ 1, λ 0.99, ε 1e-4, δ_KL 0.01, c 0.8.
+    #[must_use]
+    pub fn new(dual: EntropyDual, metric: MetricConfig, config: TrustRegionConfig) -> Self {
+        Self { dual, metric: DiagonalMetric::new(metric), config }
+    }
+
+    /// One iteration of Algorithm 1, lines 8–22, on the batch behind `objective`.
+    pub fn step<M: Module, O: PolicyObjective<M>>(&mut self, model: M, objective: &O) -> (M, StepReport) {
+        // lines 8–9: entropies and the dual update (Eq. dual)
+        let entropy = objective.mean_entropy(&model);
+        let alpha = self.dual.update(entropy);
+        // lines 10–13: sampled-action gradient ĝ (Eq. gradient), Ĝ and its EMA
+        let g_hat = flat_grads(&model, &GradientsParams::from_grads(objective.sampled_nll(&model).backward(), &model));
+        self.metric.update(&g_hat, objective.tokens());
+        // line 14: Euclidean gradient of the entropy-regularised loss (Eq. euclidean_gradient)
+        let loss = objective.loss(&model, alpha, self.dual.target_entropy);
+        let loss_before = loss.clone().into_scalar::<f32>() as f64;
+        let grad = flat_grads(&model, &GradientsParams::from_grads(loss.backward(), &model));
+        // line 15: Riemannian direction d = −Ḡ^† ⊙ ∇L
+        let d = riemannian_direction(&self.metric, &grad, self.config.clip);
+        // lines 16–22: trust-region backtracking
+        let eta0 = if self.config.trpo_initial_step {
+            let q = quadratic_form(&self.metric, &d);
+            if q > 0.0 { (2.0 * self.config.max_kl / q).sqrt() } else { self.config.initial_step }
+        } else {
+            self.config.initial_step
+        };
+        let (model, found, backtracks) = kl_line_search(model, &d, eta0, &self.config, objective);
+        let loss_after = objective.loss(&model, alpha, self.dual.target_entropy).into_scalar::<f32>() as f64;
+        let (accepted, (step_size, kl)) = (found.is_some(), found.unwrap_or((0.0, 0.0)));
+        let report = StepReport {
+            accepted,
+            backtracks,
+            step_size,
+            kl,
+            loss_before,
+            loss_after,
+            alpha,
+            entropy,
+            metric: self.metric.stats(),
+        };
+        (model, report)
+    }
+}
+
+/// The update rule of an ablation: GuRO's, or burn's own Adam / SGD on the same loss.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizerKind {
+    /// Diagonal Riemannian metric + KL trust region (the paper).
+    Riemannian,
+    /// burn's Adam.
+    Adam,
+    /// burn's SGD.
+    Sgd,
+}
+
+/// Any of the three update rules, with the entropy dual and the same loss for all.
+pub enum Optimizer {
+    /// GuRO.
+    Riemannian(RiemannianTrustRegion),
+    /// Adam with learning rate `lr`.
+    Adam {
+        /// The entropy dual.
+        dual: EntropyDual,
+        /// burn's optimiser.
+        optim: burn::optim::ModuleOptimizer,
+        /// Learning rate.
+        lr: f64,
+    },
+    /// SGD with learning rate `lr`.
+    Sgd {
+        /// The entropy dual.
+        dual: EntropyDual,
+        /// burn's optimiser.
+        optim: burn::optim::ModuleOptimizer,
+        /// Learning rate.
+        lr: f64,
+    },
+}
+
+impl std::fmt::Debug for Optimizer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Optimizer::Riemannian(_) => "Optimizer::Riemannian",
+            Optimizer::Adam { .. } => "Optimizer::Adam",
+            Optimizer::Sgd { .. } => "Optimizer::Sgd",
+        })
+    }
+}
+
+impl Optimizer {
+    /// Builds `kind` with the given dual; `lr` is the Adam/SGD learning rate (unused by GuRO).
+    #[must_use]
+    pub fn new(
+        kind: OptimizerKind,
+        dual: EntropyDual,
+        metric: MetricConfig,
+        trust: TrustRegionConfig,
+        lr: f64,
+    ) -> Self {
+        match kind {
+            OptimizerKind::Riemannian => Optimizer::Riemannian(RiemannianTrustRegion::new(dual, metric, trust)),
+            OptimizerKind::Adam => Optimizer::Adam { dual, optim: AdamConfig::new().init(), lr },
+            OptimizerKind::Sgd => Optimizer::Sgd { dual, optim: SgdConfig::new().init(), lr },
+        }
+    }
+
+    /// One iteration on the batch behind `objective`.
+    pub fn step<M: Module, O: PolicyObjective<M>>(&mut self, model: M, objective: &O) -> (M, StepReport) {
+        match self {
+            Optimizer::Riemannian(r) => r.step(model, objective),
+            Optimizer::Adam { dual, optim, lr } | Optimizer::Sgd { dual, optim, lr } => {
+                let entropy = objective.mean_entropy(&model);
+                let alpha = dual.update(entropy);
+                let loss = objective.loss(&model, alpha, dual.target_entropy);
+                let loss_before = loss.clone().into_scalar::<f32>() as f64;
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                let model = optim.step(*lr, model, grads);
+                let kl = objective.kl_from_reference(&model);
+                let loss_after = objective.loss(&model, alpha, dual.target_entropy).into_scalar::<f32>() as f64;
+                let report = StepReport {
+                    accepted: true,
+                    backtracks: 0,
+                    step_size: *lr,
+                    kl,
+                    loss_before,
+                    loss_after,
+                    alpha,
+                    entropy,
+                    metric: MetricStats::default(),
+                };
+                (model, report)
+            }
+        }
+    }
+}
