@@ -26,9 +26,98 @@ pub enum Command {
     Sim(SimArgs),
     /// Run MPPI alone on the real simulation and print the episode metrics and timing.
     Mpc(MpcArgs),
+    /// Train a Decision Transformer with MPPI guidance (Algorithm 1 of the paper).
+    Train(TrainArgs),
+    /// Evaluate a trained Decision Transformer acting alone.
+    Eval(EvalArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// `guro train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Task to train on (see `guro tasks`); not needed with --resume.
+    #[arg(long, required_unless_present = "resume")]
+    pub task: Option<String>,
+    /// Update rule (overrides the config's `optimizer`).
+    #[arg(long, value_enum)]
+    pub optimizer: Option<OptimizerArg>,
+    /// TOML file overriding any field of the training configuration (see configs/default.toml).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// TOML file overriding any field of the task's configuration.
+    #[arg(long, value_name = "FILE.toml")]
+    pub task_config: Option<PathBuf>,
+    /// Run folder [default: runs/<task>-<optimizer>-seed<N>-<unix time>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Continue the run in DIR from its last checkpoint (its own config, task and seed).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["task", "config", "task_config", "out", "optimizer"])]
+    pub resume: Option<PathBuf>,
+    /// Number of iterations (overrides the config; with --resume, extends the run).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    pub iterations: Option<u64>,
+    /// Seed of everything random in the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The update rules on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OptimizerArg {
+    /// Diagonal Riemannian metric + KL trust region (the paper).
+    Riemannian,
+    /// burn's Adam (ablation).
+    Adam,
+    /// burn's SGD (ablation).
+    Sgd,
+}
+
+impl From<OptimizerArg> for guro_optim::OptimizerKind {
+    fn from(o: OptimizerArg) -> Self {
+        match o {
+            OptimizerArg::Riemannian => guro_optim::OptimizerKind::Riemannian,
+            OptimizerArg::Adam => guro_optim::OptimizerKind::Adam,
+            OptimizerArg::Sgd => guro_optim::OptimizerKind::Sgd,
+        }
+    }
+}
+
+/// `guro eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A model checkpoint (`model.ckpt`, `best.ckpt`) or a checkpoint folder.
+    #[arg(long, value_name = "PATH")]
+    pub checkpoint: PathBuf,
+    /// Task to evaluate on (see `guro tasks`).
+    #[arg(long)]
+    pub task: String,
+    /// Episodes.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub episodes: u64,
+    /// Episode length in simulated seconds.
+    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds, allow_hyphen_values = true)]
+    pub seconds: f64,
+    /// Seed: episode i starts from world seed 2^40 + seed·10^6 + i (the held-out range).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Return-to-go target [default: the one stored in the checkpoint by training].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub target_return: Option<f64>,
+    /// TOML file overriding any field of the task's configuration.
+    #[arg(long, value_name = "FILE.toml")]
+    pub task_config: Option<PathBuf>,
+    /// Write an MCAP log of all episodes.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub log: Option<PathBuf>,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `guro tasks`.
@@ -84,6 +173,48 @@ pub enum BenchCommand {
     Sim(BenchSimArgs),
     /// MPPI plan latency and sample-rollout throughput.
     Mpc(BenchMpcArgs),
+    /// Decision Transformer training-iteration and inference latency.
+    Dt(BenchDtArgs),
+    /// Convergence of the update rules (Riemannian and its options, Adam, SGD) on a synthetic
+    /// imitation problem.
+    Optim(BenchOptimArgs),
+}
+
+/// `guro bench optim`.
+#[derive(Debug, Args)]
+pub struct BenchOptimArgs {
+    /// Iterations per variant.
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub iterations: u64,
+    /// Held-out NLL per token to reach (the noise floor is about −16.6).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub target_nll: f64,
+    /// Measure the held-out NLL every this many iterations.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub eval_every: u64,
+    /// Run only these variants (comma-separated names, e.g. riemannian,adam-1e-4).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Option<Vec<String>>,
+    /// Seed of the synthetic problem, the initial weights and the batches.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `guro bench dt`.
+#[derive(Debug, Args)]
+pub struct BenchDtArgs {
+    /// Timed iterations per figure (after one warm-up).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=10000))]
+    pub iterations: u64,
+    /// Seed of the synthetic data and the initial weights.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// MPPI settings on the command line; unset flags keep the defaults of `guro_mpc::MppiConfig`
@@ -205,4 +336,13 @@ pub fn parse_seconds(s: &str) -> Result<f64, String> {
         return Err(format!("expected at most 1e6 seconds, got '{s}'"));
     }
     Ok(v)
+}
+
+/// Parses a finite number.
+///
+/// # Errors
+/// A message clap shows next to the flag.
+pub fn parse_finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() { Ok(v) } else { Err(format!("expected a finite number, got '{s}'")) }
 }

@@ -8,17 +8,23 @@
 //! guro tasks
 //! guro sim --task incline --seconds 10 --seed 0 --policy stand --log run.mcap --json
 //! guro mpc --task flat --seconds 10 --seed 0 --log mpc.mcap --json
+//! guro train --task incline --config configs/smoke.toml --out runs/smoke --json
+//! guro eval --checkpoint runs/smoke/checkpoints/best.ckpt --task incline --episodes 5 --json
 //! guro bench sim --task flat --worlds 8 --json
 //! guro bench mpc --task flat --json
+//! guro bench dt --json
+//! guro bench optim --json
 //! ```
 #![warn(missing_docs)]
 
 pub mod cli;
 pub mod commands;
 pub mod config;
+pub mod dt_objective;
 pub mod mcap_log;
 pub mod policy;
 pub mod report;
+pub mod train;
 
 use cli::{BenchCommand, Cli, Command};
 
@@ -31,7 +37,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Tasks(a) => commands::tasks::run(&a),
         Command::Sim(a) => commands::sim::run(&a),
         Command::Mpc(a) => commands::mpc::run(&a),
+        Command::Train(a) => commands::train::run(&a),
+        Command::Eval(a) => commands::eval::run(&a),
         Command::Bench(BenchCommand::Sim(a)) => commands::bench_sim::run(&a),
         Command::Bench(BenchCommand::Mpc(a)) => commands::bench_mpc::run(&a),
+        Command::Bench(BenchCommand::Dt(a)) => commands::bench_dt::run(&a),
+        Command::Bench(BenchCommand::Optim(a)) => commands::bench_optim::run(&a),
     }
 }

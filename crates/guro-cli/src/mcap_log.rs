@@ -73,6 +73,7 @@ pub struct RunLog {
     extra: BTreeMap<String, u16>,
     seq: u32,
     body_names: Vec<String>,
+    offset_ns: u64,
 }
 
 impl std::fmt::Debug for RunLog {
@@ -174,6 +175,7 @@ impl RunLog {
             extra: BTreeMap::new(),
             seq: 0,
             body_names,
+            offset_ns: 0,
         };
         log.write_header(task, meta)?;
         Ok(log)
@@ -218,7 +220,21 @@ impl RunLog {
         Ok(())
     }
 
+    /// Adds `offset_ns` to the log time of every later message, so that episodes whose
+    /// simulation clocks each start at 0 (e.g. the evaluations of a training run) follow one
+    /// another in Foxglove's timeline.
+    pub fn set_time_offset(&mut self, offset_ns: u64) {
+        self.offset_ns = offset_ns;
+    }
+
+    /// The current time offset (see [`RunLog::set_time_offset`]).
+    #[must_use]
+    pub fn time_offset(&self) -> u64 {
+        self.offset_ns
+    }
+
     fn write_raw(&mut self, channel_id: u16, t_ns: u64, value: &Value) -> Result<()> {
+        let t_ns = t_ns + self.offset_ns;
         self.seq = self.seq.wrapping_add(1);
         let header =
             mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: t_ns, publish_time: t_ns };
@@ -236,6 +252,44 @@ impl RunLog {
         let sid = w.add_schema(schema_name, "jsonschema", schema.to_string().as_bytes())?;
         let id = w.add_channel(sid, topic, "json", &BTreeMap::new())?;
         self.extra.insert(topic.to_string(), id);
+        Ok(())
+    }
+
+    /// Copies a message read from another guro log (e.g. the earlier part of a resumed run):
+    /// standard topics go to this log's channels; other topics are added with the given
+    /// schema. `log_time` is used as is (no offset).
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn copy_message(
+        &mut self,
+        topic: &str,
+        schema: Option<(String, Vec<u8>)>,
+        log_time: u64,
+        data: &[u8],
+    ) -> Result<()> {
+        let id = match topic {
+            "/sim/state" => self.ch.state,
+            "/tf" => self.ch.tf,
+            "/scene" => self.ch.scene,
+            "/episode" => self.ch.episode,
+            "/log" => self.ch.log,
+            _ => {
+                if !self.extra.contains_key(topic) {
+                    let (name, schema) =
+                        schema.unwrap_or_else(|| ("guro.Object".into(), b"{\"type\":\"object\"}".to_vec()));
+                    let w = self.w();
+                    let sid = w.add_schema(&name, "jsonschema", &schema)?;
+                    let id = w.add_channel(sid, topic, "json", &BTreeMap::new())?;
+                    self.extra.insert(topic.to_string(), id);
+                }
+                self.extra[topic]
+            }
+        };
+        self.seq = self.seq.wrapping_add(1);
+        let header =
+            mcap::records::MessageHeader { channel_id: id, sequence: self.seq, log_time, publish_time: log_time };
+        self.w().write_to_known_channel(&header, data)?;
         Ok(())
     }
 
@@ -339,7 +393,7 @@ impl RunLog {
             .map(|b| {
                 let (p, q) = (xpos[b], xquat[b]);
                 json!({
-                    "timestamp": time_json(t_ns),
+                    "timestamp": time_json(t_ns + self.offset_ns),
                     "parent_frame_id": "world",
                     "child_frame_id": self.body_names[b],
                     "translation": { "x": p[0], "y": p[1], "z": p[2] },
@@ -380,7 +434,7 @@ impl RunLog {
     /// MCAP errors.
     pub fn log(&mut self, t_ns: u64, level: Level, message: &str) -> Result<()> {
         let msg = json!({
-            "timestamp": time_json(t_ns),
+            "timestamp": time_json(t_ns + self.offset_ns),
             "level": level as u8,
             "message": message,
             "name": "guro",

@@ -10,7 +10,8 @@ use crate::{DecisionTransformer, ObsNormalizer, Window};
 /// the last step, get the action (the mean, clamped to [−1, 1]).
 ///
 /// The return-to-go starts at `target_return` and decreases by each reward received, as in
-/// Chen et al. 2021.
+/// Chen et al. 2021; with a discount γ < 1 ([`Actor::with_discount`]) it follows the discounted
+/// definition R̂_{t+1} = (R̂_t − r_t) / γ that the training windows use.
 #[derive(Debug)]
 pub struct Actor {
     model: DecisionTransformer,
@@ -20,6 +21,7 @@ pub struct Actor {
     act_dim: usize,
     max_timestep: usize,
     rtg: f32,
+    discount: f32,
     t: usize,
     steps: VecDeque<(Vec<f32>, Vec<f32>, f32, usize)>,
     device: Device,
@@ -43,10 +45,30 @@ impl Actor {
             act_dim: config.act_dim,
             max_timestep: config.max_timestep,
             rtg: target_return,
+            discount: 1.0,
             t: 0,
             steps: VecDeque::with_capacity(config.context),
             device: device.clone(),
         }
+    }
+
+    /// Uses the discounted return-to-go update with discount `gamma` (in (0, 1]).
+    ///
+    /// # Example
+    /// ```
+    /// use burn::tensor::Device;
+    /// let cfg = guro_dt::DecisionTransformerConfig::new(3, 2).with_d_model(8).with_n_head(1).with_d_ff(8).with_n_layer(1);
+    /// let device = Device::flex();
+    /// let norm = guro_dt::ObsNormalizer::identity(3);
+    /// let mut actor = guro_dt::Actor::new(cfg.init(&device), norm, &cfg, -10.0, &device).with_discount(0.99);
+    /// let a = actor.act(&[0.0, 0.1, 0.2], 0.0);
+    /// assert_eq!(a.len(), 2);
+    /// assert!(a.iter().all(|x| x.abs() <= 1.0));
+    /// ```
+    #[must_use]
+    pub fn with_discount(mut self, gamma: f32) -> Self {
+        self.discount = gamma;
+        self
     }
 
     /// Starts a new episode with the given target return.
@@ -64,7 +86,7 @@ impl Actor {
     pub fn act(&mut self, observation: &[f64], reward: f64) -> Vec<f64> {
         assert_eq!(observation.len(), self.state_dim, "observation size");
         if self.t > 0 {
-            self.rtg -= reward as f32;
+            self.rtg = (self.rtg - reward as f32) / self.discount;
         }
         let mut s: Vec<f32> = observation.iter().map(|&v| v as f32).collect();
         self.normalizer.apply(&mut s);

@@ -24,6 +24,6 @@ mod trust_region;
 pub use dual::EntropyDual;
 pub use metric::{DiagonalMetric, MetricConfig, MetricStats, ema_metric, instantaneous_metric};
 pub use trust_region::{
-    Optimizer, OptimizerKind, PolicyObjective, RiemannianTrustRegion, StepReport, TrustRegionConfig, kl_line_search,
-    riemannian_direction,
+    Optimizer, OptimizerKind, OptimizerState, PolicyObjective, RiemannianTrustRegion, StepReport, TrustRegionConfig,
+    kl_line_search, riemannian_direction,
 };

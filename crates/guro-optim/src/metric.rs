@@ -111,6 +111,19 @@ impl DiagonalMetric {
         self.ema.iter().map(|(id, t)| (*id, t.to_data().try_to_vec::<f32>().unwrap_or_default())).collect()
     }
 
+    /// Puts back a state taken with [`DiagonalMetric::state`] after `updates` updates (for
+    /// resuming a run); the tensors are created on `device`.
+    pub fn restore(&mut self, state: Vec<(ParamId, Vec<f32>)>, updates: u64, device: &burn::tensor::Device) {
+        self.ema = state
+            .into_iter()
+            .map(|(id, v)| {
+                let n = v.len();
+                (id, Tensor::from_data(burn::tensor::TensorData::new(v, [n]), device))
+            })
+            .collect();
+        self.updates = updates;
+    }
+
     /// Min / max / mean over all diagonal entries.
     #[must_use]
     pub fn stats(&self) -> MetricStats {

@@ -1,7 +1,7 @@
 //! Algorithm 1's update: entropy dual, metric, Euclidean gradient, Riemannian direction and the
 //! KL trust-region backtracking line search — one named function per equation.
 
-use burn::module::Module;
+use burn::module::{Module, ParamId};
 use burn::optim::{AdamConfig, GradientsParams, SgdConfig};
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};
@@ -198,6 +198,20 @@ pub enum OptimizerKind {
     Sgd,
 }
 
+/// Everything an [`Optimizer`] carries between iterations, for checkpoints: the dual β, the
+/// metric diagonals Ḡ (Riemannian) and burn's optimiser record (Adam moments; SGD has none).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OptimizerState {
+    /// β = log α.
+    pub beta: f64,
+    /// Ḡ per parameter (Riemannian only).
+    pub metric: Vec<(ParamId, Vec<f32>)>,
+    /// Metric updates so far (for the bias correction).
+    pub metric_updates: u64,
+    /// burn's `OptimizerRecord` as bytes (Adam / SGD only).
+    pub burn_record: Vec<u8>,
+}
+
 /// Any of the three update rules, with the entropy dual and the same loss for all.
 pub enum Optimizer {
     /// GuRO.
@@ -247,6 +261,60 @@ impl Optimizer {
             OptimizerKind::Adam => Optimizer::Adam { dual, optim: AdamConfig::new().init(), lr },
             OptimizerKind::Sgd => Optimizer::Sgd { dual, optim: SgdConfig::new().init(), lr },
         }
+    }
+
+    /// The state to save in a checkpoint.
+    ///
+    /// # Errors
+    /// burn cannot serialise its optimiser record.
+    pub fn state(&self) -> Result<OptimizerState, String> {
+        Ok(match self {
+            Optimizer::Riemannian(r) => OptimizerState {
+                beta: r.dual.beta,
+                metric: r.metric.state(),
+                metric_updates: r.metric.updates(),
+                burn_record: Vec::new(),
+            },
+            Optimizer::Adam { dual, optim, .. } | Optimizer::Sgd { dual, optim, .. } => OptimizerState {
+                beta: dual.beta,
+                burn_record: optim.to_record().into_bytes().map_err(|e| format!("{e:?}"))?.to_vec(),
+                ..OptimizerState::default()
+            },
+        })
+    }
+
+    /// Restores a state taken with [`Optimizer::state`] (same kind, same model parameters).
+    ///
+    /// # Errors
+    /// The burn record bytes cannot be read.
+    pub fn load_state(self, state: OptimizerState, device: &burn::tensor::Device) -> Result<Self, String> {
+        Ok(match self {
+            Optimizer::Riemannian(mut r) => {
+                r.dual.beta = state.beta;
+                r.metric.restore(state.metric, state.metric_updates, device);
+                Optimizer::Riemannian(r)
+            }
+            Optimizer::Adam { mut dual, optim, lr } => {
+                dual.beta = state.beta;
+                Optimizer::Adam { dual, optim: Self::load_record(optim, state.burn_record)?, lr }
+            }
+            Optimizer::Sgd { mut dual, optim, lr } => {
+                dual.beta = state.beta;
+                Optimizer::Sgd { dual, optim: Self::load_record(optim, state.burn_record)?, lr }
+            }
+        })
+    }
+
+    fn load_record(
+        optim: burn::optim::ModuleOptimizer,
+        bytes: Vec<u8>,
+    ) -> Result<burn::optim::ModuleOptimizer, String> {
+        if bytes.is_empty() {
+            return Ok(optim);
+        }
+        let record = burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+            .map_err(|e| format!("{e:?}"))?;
+        Ok(optim.load_record(record))
     }
 
     /// One iteration on the batch behind `objective`.

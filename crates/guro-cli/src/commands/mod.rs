@@ -1,7 +1,11 @@
 //! One module per `guro` subcommand.
 
+pub mod bench_dt;
 pub mod bench_mpc;
+pub mod bench_optim;
 pub mod bench_sim;
+pub mod eval;
 pub mod mpc;
 pub mod sim;
 pub mod tasks;
+pub mod train;

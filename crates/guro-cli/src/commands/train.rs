@@ -1,0 +1,68 @@
+//! `guro train`: Algorithm 1 end to end (see [`crate::train`]).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::Result;
+
+use crate::cli::TrainArgs;
+use crate::report;
+use crate::train::{TrainOptions, train};
+
+/// Runs `guro train`. The first Ctrl-C finishes the write in progress, saves a resumable
+/// checkpoint and exits; a second one exits at once.
+///
+/// # Errors
+/// Bad configuration or task, unwritable run folder (before any work), corrupt checkpoint.
+pub fn run(args: &TrainArgs) -> Result<()> {
+    crate::train::progress::init_logging();
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("second Ctrl-C: exiting without saving");
+            std::process::exit(130);
+        }
+        eprintln!("Ctrl-C: finishing the current step and saving a checkpoint (Ctrl-C again to quit now)");
+    });
+    let opts = TrainOptions {
+        task: args.task.clone().unwrap_or_default(),
+        seed: args.seed,
+        config: args.config.clone(),
+        task_config: args.task_config.clone(),
+        out: args.out.clone(),
+        resume: args.resume.clone(),
+        iterations: args.iterations.map(|n| n as usize),
+        optimizer: args.optimizer.map(Into::into),
+        progress: !args.json || std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    let s = train(&opts, &stop)?;
+    let human = format!(
+        "train | {} iterations | {} env steps, {} planner steps | {:.1} s (sim {:.1}, plan {:.1}, learn {:.1}, eval {:.1}){}\nrun folder: {}\ncheckpoint: {}{}",
+        s.iterations,
+        s.env_steps,
+        s.planner_steps,
+        s.wall_s,
+        s.timers.sim_s,
+        s.timers.plan_s,
+        s.timers.learn_s,
+        s.timers.eval_s,
+        s.final_eval.map_or(String::new(), |e| format!(
+            "\nfinal eval: return {:.2}, mean reward {:.4} (MPPI {:.4}), success {:.0}%, fell {:.0}%, progress {:.2} m",
+            e.mean_return,
+            e.mean_reward,
+            s.mppi_mean_reward.unwrap_or(f64::NAN),
+            100.0 * e.success_rate,
+            100.0 * e.fell_rate,
+            e.mean_progress_m
+        )),
+        s.run_dir,
+        s.checkpoint.as_deref().unwrap_or("-"),
+        if s.interrupted {
+            format!("\ninterrupted: continue with guro train --resume {}", s.run_dir)
+        } else {
+            String::new()
+        }
+    );
+    report::emit(&human, &s, args.json)
+}

@@ -1,0 +1,409 @@
+//! Algorithm 1 of the paper, top to bottom: GuRO, Guided Riemannian Optimisation for Decision
+//! Transformer learning via MPC.
+//!
+//! ```text
+//! for k = 1, 2, ...                                   Trainer::iteration
+//!     {τ} ← Rollout and Run MPC                       line 5   rollout_mppi
+//!     𝒟 ← 𝒟 ∪ {τ}                                     line 6   store
+//!     {τ_b} ← sample m windows from 𝒟                 line 7   sample_windows
+//!     H(π_θ(·|τ_b,0:t)), update α                     lines 8–9     ┐
+//!     â ~ π_θ(·|τ), ĝ, Ĝ, Ḡ_k                          lines 10–13   │ Optimizer::step
+//!     ∇L, grad L = Ḡ^† ⊙ ∇L                           lines 14–15   │ (guro-optim)
+//!     KL backtracking line search                     lines 16–22   ┘
+//! ```
+//!
+//! On a CPU the rollouts are the expensive part, so an iteration runs
+//! `updates_per_iteration` optimiser updates (lines 7–22) on fresh batches; with 1 it is the
+//! paper's loop exactly. Every random draw is seeded from (seed, iteration, index) so that a
+//! run is reproducible and `--resume` continues it exactly: the rollout of episode e in
+//! iteration k uses world and MPPI seed `k · episodes_per_iteration + e` mixed with the run
+//! seed, and update u of iteration k draws its batch, its sampled actions â and its dropout
+//! masks from `mix(seed, k, u)`.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::Result;
+use burn::module::Module;
+use burn::tensor::Device;
+use guro_dt::{
+    DecisionTransformer, DecisionTransformerConfig, ObsNormalizer, Trajectory, returns_to_go, sample_windows,
+};
+use guro_mpc::Mppi;
+use guro_optim::{Optimizer, StepReport};
+use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::buffer::{ReplayBuffer, TrajectoryKind};
+use super::config::TrainConfig;
+use super::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+use crate::dt_objective::DtBatch;
+
+/// Wall-clock time spent in each part of training (s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timers {
+    /// Stepping the real simulation during rollouts.
+    pub sim_s: f64,
+    /// MPPI planning during rollouts.
+    pub plan_s: f64,
+    /// Optimiser updates (batching included).
+    pub learn_s: f64,
+    /// Evaluation episodes.
+    pub eval_s: f64,
+    /// Everything, including checkpoints and logs (kept by the run loop).
+    pub wall_s: f64,
+}
+
+/// The counters that make a run resumable besides the model, optimiser and buffer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Iterations completed.
+    pub iteration: usize,
+    /// Real-simulation physics steps of the rollouts.
+    pub env_steps: u64,
+    /// Planning-model physics steps inside MPPI.
+    pub planner_steps: u64,
+    /// Time split.
+    pub timers: Timers,
+    /// Best discounted return from the first step of any real MPPI episode so far (the
+    /// evaluation target is derived from it).
+    pub best_mppi_return: Option<f64>,
+    /// Best evaluation mean return so far.
+    pub best_eval_return: Option<f64>,
+    /// Log-clock position for the next evaluation episode (ns).
+    pub log_clock_ns: u64,
+}
+
+/// One row of `metrics.csv`: what iteration k did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct IterationRecord {
+    /// Iteration (1-based).
+    pub iteration: usize,
+    /// Cumulative real-simulation physics steps.
+    pub env_steps: u64,
+    /// Cumulative planning-model physics steps.
+    pub planner_steps: u64,
+    /// Cumulative time split.
+    #[serde(flatten)]
+    pub timers: Timers,
+    /// Mean training loss L over the iteration's updates (before each step).
+    pub loss: f64,
+    /// Mean NLL of the dataset actions (before each step).
+    pub nll: f64,
+    /// Mean policy entropy (last update).
+    pub entropy: f64,
+    /// α = e^β after the last dual update.
+    pub alpha: f64,
+    /// Mean batch KL(π_θ‖π_θ') of the steps taken.
+    pub kl: f64,
+    /// Line-search backtracks over the iteration.
+    pub backtracks: usize,
+    /// Fraction of updates whose step was accepted.
+    pub accepted: f64,
+    /// Step size of the last update.
+    pub step_size: f64,
+    /// Mean return of this iteration's MPPI episodes.
+    pub mppi_return: f64,
+    /// Mean reward per step of this iteration's MPPI episodes.
+    pub mppi_mean_reward: f64,
+    /// Success rate of this iteration's MPPI episodes.
+    pub mppi_success: f64,
+    /// Real episodes in the buffer.
+    pub buffer_episodes: usize,
+    /// Predicted trajectories in the buffer.
+    pub buffer_predictions: usize,
+    /// Steps in the buffer.
+    pub buffer_steps: usize,
+    /// The evaluation of this iteration, if one ran.
+    pub eval: Option<EvalSummary>,
+}
+
+/// One MPPI episode on the real simulation: what goes into the buffer and the accounting.
+struct Rollout {
+    episode: Trajectory,
+    predictions: Vec<Trajectory>,
+    metrics: EpisodeMetrics,
+    env_steps: u64,
+    planner_steps: u64,
+    sim_s: f64,
+    plan_s: f64,
+}
+
+/// SplitMix64 mixing of (seed, a, b) into one seed.
+#[must_use]
+pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
+    let mut z = seed ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The state of a GuRO run: the DT θ, the optimiser (dual α, metric Ḡ), the buffer 𝒟.
+pub struct Trainer {
+    /// The resolved configuration.
+    pub config: TrainConfig,
+    /// The task.
+    pub task: Arc<LocomotionTask>,
+    /// Run seed.
+    pub seed: u64,
+    /// The model's burn config.
+    pub dt_config: DecisionTransformerConfig,
+    /// Autodiff device.
+    pub device: Device,
+    /// θ.
+    pub model: DecisionTransformer,
+    /// The update rule with its state.
+    pub optimizer: Optimizer,
+    /// 𝒟.
+    pub buffer: ReplayBuffer,
+    /// Observation normalisation, fitted on the first iteration's data and then fixed.
+    pub normalizer: Option<ObsNormalizer>,
+    /// Counters.
+    pub progress: Progress,
+}
+
+impl std::fmt::Debug for Trainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Trainer")
+            .field("task", &self.task.name())
+            .field("progress", &self.progress)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Trainer {
+    /// A fresh run (Algorithm 1, lines 1–2: θ_0, α_0, Ḡ_0 = 0, 𝒟 = ∅).
+    #[must_use]
+    pub fn new(config: TrainConfig, task: Arc<LocomotionTask>, seed: u64) -> Self {
+        let dt_config = config.dt.model(task.obs_dim(), task.act_dim());
+        let plain = Device::flex();
+        plain.seed(mix(seed, u64::MAX, 0));
+        let device = plain.autodiff();
+        let model = dt_config.init(&device);
+        let o = &config.optim;
+        let optimizer = Optimizer::new(config.optimizer, o.dual(), o.metric(), o.trust(), o.lr);
+        let buffer = ReplayBuffer::new(config.buffer.capacity_steps);
+        Self {
+            config,
+            task,
+            seed,
+            dt_config,
+            device,
+            model,
+            optimizer,
+            buffer,
+            normalizer: None,
+            progress: Progress::default(),
+        }
+    }
+
+    /// One iteration k of Algorithm 1. Returns `None` (and changes nothing) when `stop` was
+    /// raised during the rollouts.
+    ///
+    /// # Errors
+    /// Planner or log errors.
+    pub fn iteration(&mut self, stop: &AtomicBool, log: Option<EvalLog<'_>>) -> Result<Option<IterationRecord>> {
+        let k = self.progress.iteration + 1;
+        let cfg = self.config.clone();
+
+        // Line 5: roll out episodes with MPPI as the behaviour policy.
+        let mut rollouts = Vec::with_capacity(cfg.episodes_per_iteration);
+        for e in 0..cfg.episodes_per_iteration {
+            let episode_seed = mix(self.seed, (k * cfg.episodes_per_iteration + e) as u64, 1) % EVAL_SEED_BASE;
+            match self.rollout_mppi(episode_seed, stop)? {
+                Some(r) => rollouts.push(r),
+                None => return Ok(None),
+            }
+        }
+
+        // Line 6: 𝒟 ← 𝒟 ∪ {τ}.
+        let mut mppi_episodes = Vec::with_capacity(rollouts.len());
+        for r in rollouts {
+            self.store(r, &mut mppi_episodes);
+        }
+
+        // Lines 7–22, `updates_per_iteration` times.
+        let t_learn = Instant::now();
+        let mut reports = Vec::with_capacity(cfg.updates_per_iteration);
+        for u in 0..cfg.updates_per_iteration {
+            reports.push(self.update(mix(self.seed, k as u64, u as u64 + 2)));
+        }
+        self.progress.timers.learn_s += t_learn.elapsed().as_secs_f64();
+
+        // Evaluate the DT acting alone on held-out seeds.
+        let eval = if k % cfg.eval_every == 0 || k == cfg.iterations {
+            let t_eval = Instant::now();
+            let episodes = self.evaluate(log)?;
+            self.progress.timers.eval_s += t_eval.elapsed().as_secs_f64();
+            let s = EvalSummary::of(&episodes);
+            self.progress.best_eval_return =
+                Some(self.progress.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
+            Some(s)
+        } else {
+            None
+        };
+
+        self.progress.iteration = k;
+        Ok(Some(self.record(&reports, &mppi_episodes, eval)))
+    }
+
+    /// Line 5 for one episode: MPPI drives the real simulation; every control step's predicted
+    /// trajectory is kept (every `prediction_every`-th), with the executed episode.
+    fn rollout_mppi(&self, episode_seed: u64, stop: &AtomicBool) -> Result<Option<Rollout>> {
+        let task = &self.task;
+        let (od, ad) = (task.obs_dim(), task.act_dim());
+        let mut mppi_cfg = self.config.mppi.clone();
+        mppi_cfg.seed = episode_seed;
+        let mut mppi = Mppi::new(task.clone(), mppi_cfg)?;
+        let mut world = World::new(task.as_ref(), episode_seed, 0);
+        let every = self.config.buffer.prediction_every;
+        let mut episode =
+            Trajectory { states: Vec::new(), actions: Vec::new(), rewards: Vec::new(), start_timestep: 0 };
+        let mut predictions = Vec::new();
+        let mut obs = vec![0.0; od];
+        let (mut sim_s, mut plan_s, mut planner_steps) = (0.0, 0.0, 0);
+        let metrics = loop {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let t0 = Instant::now();
+            let plan = mppi.plan(world.data(), world.last_action())?;
+            plan_s += t0.elapsed().as_secs_f64();
+            planner_steps += plan.physics_steps;
+            let step = world.episode_step();
+            if self.config.buffer.store_predictions && step % every == 0 {
+                let horizon = plan.costs.len();
+                predictions.push(Trajectory {
+                    states: plan.observations[..horizon * od].iter().map(|&v| v as f32).collect(),
+                    actions: plan.actions[..horizon * ad].iter().map(|&v| v as f32).collect(),
+                    rewards: plan.costs.iter().map(|&c| -c as f32).collect(),
+                    start_timestep: step,
+                });
+            }
+            let action = plan.action.clone();
+            let t1 = Instant::now();
+            world.observe(task.as_ref(), &mut obs);
+            let out = world.step_no_reset(task.as_ref(), &action);
+            sim_s += t1.elapsed().as_secs_f64();
+            episode.states.extend(obs.iter().map(|&v| v as f32));
+            episode.actions.extend(action.iter().map(|&v| v as f32));
+            episode.rewards.push(out.reward as f32);
+            if let Some(m) = out.finished {
+                break m;
+            }
+        };
+        let env_steps = (metrics.length * task.substeps()) as u64;
+        Ok(Some(Rollout { episode, predictions, metrics, env_steps, planner_steps, sim_s, plan_s }))
+    }
+
+    /// Line 6: normalises the observations (fitting the normaliser on the first data seen) and
+    /// adds the episode and its predictions to 𝒟.
+    fn store(&mut self, r: Rollout, mppi_episodes: &mut Vec<EpisodeMetrics>) {
+        let od = self.task.obs_dim();
+        let normalizer = self.normalizer.get_or_insert_with(|| {
+            let mut all = r.episode.states.clone();
+            for p in &r.predictions {
+                all.extend_from_slice(&p.states);
+            }
+            ObsNormalizer::fit(&all, od)
+        });
+        let rtg0 = f64::from(returns_to_go(&r.episode.rewards, self.config.gamma as f32)[0]);
+        self.progress.best_mppi_return = Some(self.progress.best_mppi_return.map_or(rtg0, |b| b.max(rtg0)));
+        self.progress.env_steps += r.env_steps;
+        self.progress.planner_steps += r.planner_steps;
+        self.progress.timers.sim_s += r.sim_s;
+        self.progress.timers.plan_s += r.plan_s;
+        mppi_episodes.push(r.metrics);
+        let mut episode = r.episode;
+        normalizer.apply(&mut episode.states);
+        if self.config.buffer.store_episodes {
+            self.buffer.push(TrajectoryKind::Episode, episode);
+        }
+        for mut p in r.predictions {
+            normalizer.apply(&mut p.states);
+            self.buffer.push(TrajectoryKind::Prediction, p);
+        }
+    }
+
+    /// Lines 7–22: one optimiser update on a batch of m windows of K steps drawn from 𝒟.
+    fn update(&mut self, seed: u64) -> StepReport {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.device.seed(seed); // dropout masks
+        let c = &self.config;
+        let w = sample_windows(
+            self.buffer.trajectories(),
+            c.batch,
+            self.dt_config.context,
+            c.gamma as f32,
+            self.dt_config.max_timestep,
+            &mut rng,
+            &self.device,
+        );
+        let batch = DtBatch::new(&self.model, w, &mut rng);
+        let model = self.model.clone();
+        let (model, report) = self.optimizer.step(model, &batch);
+        self.model = model;
+        report
+    }
+
+    /// The evaluation return-to-go target: `eval_target_scale` × the best discounted MPPI
+    /// return seen.
+    #[must_use]
+    pub fn target_return(&self) -> f64 {
+        self.progress.best_mppi_return.unwrap_or(0.0) * self.config.eval_target_scale
+    }
+
+    /// The DT acting alone on `eval_episodes` held-out seeds.
+    ///
+    /// # Errors
+    /// Log errors.
+    pub fn evaluate(&self, log: Option<EvalLog<'_>>) -> Result<Vec<EpisodeMetrics>> {
+        let seeds: Vec<u64> = (0..self.config.eval_episodes as u64).map(|i| EVAL_SEED_BASE + i).collect();
+        let normalizer = self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()));
+        let plain = self.device.clone().inner();
+        evaluate(
+            &self.model.valid(),
+            &self.dt_config,
+            &normalizer,
+            &self.task,
+            &seeds,
+            self.target_return(),
+            self.config.gamma,
+            &plain,
+            log,
+        )
+    }
+
+    fn record(&self, reports: &[StepReport], mppi: &[EpisodeMetrics], eval: Option<EvalSummary>) -> IterationRecord {
+        let n = reports.len().max(1) as f64;
+        let target = self.config.optim.target_entropy;
+        let last = reports.last().copied().unwrap_or_default();
+        let taken: Vec<&StepReport> = reports.iter().filter(|r| r.accepted).collect();
+        let counts = self.buffer.counts();
+        let mppi_steps: usize = mppi.iter().map(|m| m.length).sum();
+        IterationRecord {
+            iteration: self.progress.iteration,
+            env_steps: self.progress.env_steps,
+            planner_steps: self.progress.planner_steps,
+            timers: self.progress.timers,
+            loss: reports.iter().map(|r| r.loss_before).sum::<f64>() / n,
+            nll: reports.iter().map(|r| r.loss_before - r.alpha * (target - r.entropy)).sum::<f64>() / n,
+            entropy: last.entropy,
+            alpha: last.alpha,
+            kl: if taken.is_empty() { 0.0 } else { taken.iter().map(|r| r.kl).sum::<f64>() / taken.len() as f64 },
+            backtracks: reports.iter().map(|r| r.backtracks).sum(),
+            accepted: taken.len() as f64 / n,
+            step_size: last.step_size,
+            mppi_return: mppi.iter().map(|m| m.return_).sum::<f64>() / mppi.len().max(1) as f64,
+            mppi_mean_reward: mppi.iter().map(|m| m.return_).sum::<f64>() / mppi_steps.max(1) as f64,
+            mppi_success: mppi.iter().filter(|m| m.success).count() as f64 / mppi.len().max(1) as f64,
+            buffer_episodes: counts.episodes,
+            buffer_predictions: counts.predictions,
+            buffer_steps: counts.episode_steps + counts.prediction_steps,
+            eval,
+        }
+    }
+}

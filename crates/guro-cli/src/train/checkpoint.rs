@@ -1,0 +1,238 @@
+//! Resumable training checkpoints. Each is a folder `checkpoints/iter-NNNNNN/` holding
+//!
+//! | file | content |
+//! |---|---|
+//! | `model.ckpt` | the DT weights, config and observation normaliser ([`guro_dt::checkpoint`]); `guro eval` reads it |
+//! | `optimizer.safetensors` | Ḡ per parameter (`metric.<param id>`), burn's Adam/SGD record (`burn_record`, u8), β and the metric update count in the metadata |
+//! | `buffer.safetensors` | the replay buffer ([`super::ReplayBuffer::save`]) |
+//! | `trainer.json` | the counters ([`super::Progress`]), the seed and the task |
+//!
+//! The folder is written as `iter-NNNNNN.tmp` and renamed when complete, then `checkpoints/LATEST`
+//! (its name) is replaced atomically; a crash at any point leaves the previous checkpoint
+//! intact and named by `LATEST`.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use burn::module::ParamId;
+use guro_dt::checkpoint::CheckpointMeta;
+use guro_optim::OptimizerState;
+use guro_sim::Task;
+use safetensors::tensor::{Dtype, TensorView};
+use serde::{Deserialize, Serialize};
+
+use super::algorithm::{Progress, Trainer};
+use super::buffer::ReplayBuffer;
+
+/// `trainer.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrainerFile {
+    /// Task name.
+    pub task: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Counters.
+    pub progress: Progress,
+}
+
+/// Writes the checkpoint of `trainer` under `dir/checkpoints/`; returns the model file.
+///
+/// # Errors
+/// I/O errors naming the file.
+pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
+    let root = dir.join("checkpoints");
+    std::fs::create_dir_all(&root).with_context(|| format!("cannot create '{}'", root.display()))?;
+    let name = format!("iter-{:06}", trainer.progress.iteration);
+    let tmp = root.join(format!("{name}.tmp"));
+    let done = root.join(&name);
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).with_context(|| format!("cannot remove '{}'", tmp.display()))?;
+    }
+    std::fs::create_dir_all(&tmp).with_context(|| format!("cannot create '{}'", tmp.display()))?;
+    let meta = CheckpointMeta {
+        config: trainer.dt_config.clone(),
+        normalizer: trainer
+            .normalizer
+            .clone()
+            .unwrap_or_else(|| guro_dt::ObsNormalizer::identity(trainer.dt_config.state_dim)),
+        extra: serde_json::json!({
+            "task": trainer.task.name(),
+            "iteration": trainer.progress.iteration,
+            "seed": trainer.seed,
+            "target_return": trainer.target_return(),
+            "gamma": trainer.config.gamma,
+        }),
+    };
+    guro_dt::checkpoint::save(&tmp.join("model.ckpt"), &trainer.model, &meta)?;
+    let state = trainer.optimizer.state().map_err(|e| anyhow::anyhow!("cannot serialise the optimiser: {e}"))?;
+    save_optimizer(&tmp.join("optimizer.safetensors"), &state)?;
+    trainer.buffer.save(&tmp.join("buffer.safetensors"))?;
+    let file = TrainerFile { task: trainer.task.name().into(), seed: trainer.seed, progress: trainer.progress };
+    let p = tmp.join("trainer.json");
+    std::fs::write(&p, serde_json::to_vec_pretty(&file)?).with_context(|| format!("cannot write '{}'", p.display()))?;
+    if done.exists() {
+        std::fs::remove_dir_all(&done).with_context(|| format!("cannot remove '{}'", done.display()))?;
+    }
+    std::fs::rename(&tmp, &done).with_context(|| format!("cannot move '{}' into place", tmp.display()))?;
+    let latest_tmp = root.join("LATEST.tmp");
+    std::fs::write(&latest_tmp, &name).with_context(|| format!("cannot write '{}'", latest_tmp.display()))?;
+    std::fs::rename(&latest_tmp, root.join("LATEST")).context("cannot update checkpoints/LATEST")?;
+    Ok(done.join("model.ckpt"))
+}
+
+/// Copies `model` to `checkpoints/best.ckpt` (atomically).
+///
+/// # Errors
+/// I/O errors naming the file.
+pub fn save_best(dir: &Path, model: &Path) -> Result<PathBuf> {
+    let best = dir.join("checkpoints").join("best.ckpt");
+    let tmp = best.with_extension("ckpt.tmp");
+    std::fs::copy(model, &tmp).with_context(|| format!("cannot write '{}'", tmp.display()))?;
+    std::fs::rename(&tmp, &best).with_context(|| format!("cannot write '{}'", best.display()))?;
+    Ok(best)
+}
+
+/// Deletes all but the newest `keep` checkpoint folders.
+///
+/// # Errors
+/// I/O errors.
+pub fn prune(dir: &Path, keep: usize) -> Result<()> {
+    let mut all = list(dir)?;
+    all.sort();
+    let n = all.len().saturating_sub(keep.max(1));
+    for p in &all[..n] {
+        std::fs::remove_dir_all(p).with_context(|| format!("cannot remove '{}'", p.display()))?;
+    }
+    Ok(())
+}
+
+fn list(dir: &Path) -> Result<Vec<PathBuf>> {
+    let root = dir.join("checkpoints");
+    let mut out = Vec::new();
+    if root.is_dir() {
+        for e in std::fs::read_dir(&root).with_context(|| format!("cannot list '{}'", root.display()))? {
+            let p = e?.path();
+            let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            if p.is_dir() && name.starts_with("iter-") && !name.ends_with(".tmp") {
+                out.push(p);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The newest complete checkpoint folder of a run.
+///
+/// # Errors
+/// No checkpoint in `dir`.
+pub fn latest(dir: &Path) -> Result<PathBuf> {
+    let root = dir.join("checkpoints");
+    let named = std::fs::read_to_string(root.join("LATEST")).ok().map(|n| root.join(n.trim()));
+    match named {
+        Some(p) if p.join("trainer.json").is_file() => Ok(p),
+        _ => {
+            let mut all = list(dir)?;
+            all.sort();
+            all.pop().with_context(|| {
+                format!("'{}' holds no checkpoint to resume from (expected checkpoints/iter-*/)", dir.display())
+            })
+        }
+    }
+}
+
+/// Loads checkpoint folder `ckpt` into `trainer` (built from the run's saved config).
+///
+/// # Errors
+/// Missing or corrupt files, naming them; a checkpoint of another task.
+pub fn load(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
+    let p = ckpt.join("trainer.json");
+    let file: TrainerFile =
+        serde_json::from_slice(&std::fs::read(&p).with_context(|| format!("cannot read '{}'", p.display()))?)
+            .with_context(|| format!("'{}' is not a valid trainer state", p.display()))?;
+    if file.task != trainer.task.name() {
+        bail!("'{}' belongs to task '{}', not '{}'", p.display(), file.task, trainer.task.name());
+    }
+    let (model, meta) = guro_dt::checkpoint::load(&ckpt.join("model.ckpt"), &trainer.device)?;
+    if meta.config != trainer.dt_config {
+        bail!("'{}' was trained with another model configuration", ckpt.join("model.ckpt").display());
+    }
+    let state = load_optimizer(&ckpt.join("optimizer.safetensors"))?;
+    let optimizer = std::mem::replace(
+        &mut trainer.optimizer,
+        guro_optim::Optimizer::new(
+            trainer.config.optimizer,
+            trainer.config.optim.dual(),
+            trainer.config.optim.metric(),
+            trainer.config.optim.trust(),
+            trainer.config.optim.lr,
+        ),
+    );
+    trainer.optimizer = optimizer
+        .load_state(state, &trainer.device)
+        .map_err(|e| anyhow::anyhow!("'{}': {e}", ckpt.join("optimizer.safetensors").display()))?;
+    trainer.model = model;
+    trainer.normalizer =
+        (meta.extra.get("iteration").and_then(serde_json::Value::as_u64).unwrap_or(0) > 0).then_some(meta.normalizer);
+    trainer.buffer = ReplayBuffer::load(&ckpt.join("buffer.safetensors"))?;
+    trainer.progress = file.progress;
+    trainer.seed = file.seed;
+    Ok(())
+}
+
+fn save_optimizer(path: &Path, s: &OptimizerState) -> Result<()> {
+    let bytes: Vec<(String, Vec<u8>, Vec<usize>, Dtype)> = s
+        .metric
+        .iter()
+        .map(|(id, v)| {
+            (
+                format!("metric.{}", id.val()),
+                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                vec![v.len()],
+                Dtype::F32,
+            )
+        })
+        .chain(
+            (!s.burn_record.is_empty())
+                .then(|| ("burn_record".to_string(), s.burn_record.clone(), vec![s.burn_record.len()], Dtype::U8)),
+        )
+        .collect();
+    let views = bytes
+        .iter()
+        .map(|(n, b, shape, dt)| Ok((n.clone(), TensorView::new(*dt, shape.clone(), b)?)))
+        .collect::<Result<Vec<_>, safetensors::SafeTensorError>>()?;
+    let meta = HashMap::from([
+        ("format".to_string(), "guro-optimizer-1".to_string()),
+        ("beta".to_string(), format!("{:?}", s.beta)),
+        ("metric_updates".to_string(), s.metric_updates.to_string()),
+    ]);
+    safetensors::serialize_to_file(views, Some(meta), path)
+        .with_context(|| format!("cannot write '{}'", path.display()))
+}
+
+fn load_optimizer(path: &Path) -> Result<OptimizerState> {
+    let bad = || format!("'{}' is not a valid GuRO optimiser state", path.display());
+    let raw = std::fs::read(path).with_context(|| format!("cannot read '{}'", path.display()))?;
+    let st = safetensors::SafeTensors::deserialize(&raw).with_context(bad)?;
+    let (_, header) = safetensors::SafeTensors::read_metadata(&raw).with_context(bad)?;
+    let meta = header.metadata().clone().unwrap_or_default();
+    if meta.get("format").map(String::as_str) != Some("guro-optimizer-1") {
+        bail!("{}: missing the format tag", bad());
+    }
+    let beta: f64 = meta.get("beta").with_context(bad)?.parse().with_context(bad)?;
+    let metric_updates: u64 = meta.get("metric_updates").with_context(bad)?.parse().with_context(bad)?;
+    let mut state = OptimizerState { beta, metric_updates, ..OptimizerState::default() };
+    let mut names: Vec<String> = st.names().into_iter().map(str::to_string).collect();
+    names.sort();
+    for name in names {
+        let t = st.tensor(&name).with_context(bad)?;
+        if name == "burn_record" {
+            state.burn_record = t.data().to_vec();
+        } else if let Some(id) = name.strip_prefix("metric.") {
+            let id: u64 = id.parse().with_context(bad)?;
+            let v = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+            state.metric.push((ParamId::from(id), v));
+        }
+    }
+    Ok(state)
+}

@@ -1,0 +1,409 @@
+//! The configuration of `guro train`: serde structs whose defaults are the paper's values
+//! (Section V, "Implementation Settings") where the paper gives one, and documented choices
+//! where it does not. A TOML file overrides any field (see [`crate::config::overlay`]); the
+//! resolved configuration is written to every run folder as `config.toml`.
+
+use guro_dt::DecisionTransformerConfig;
+use guro_mpc::MppiConfig;
+use guro_optim::{EntropyDual, MetricConfig, OptimizerKind, TrustRegionConfig};
+use serde::{Deserialize, Serialize};
+
+/// Everything `guro train` runs with, except the task, the seed and the output folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Iterations k of Algorithm 1.
+    pub iterations: usize,
+    /// MPPI episodes rolled out per iteration (Algorithm 1, line 5).
+    pub episodes_per_iteration: usize,
+    /// Length of each rollout and evaluation episode (simulated s; episodes also end on a fall).
+    pub episode_seconds: f64,
+    /// Optimiser updates per iteration (Algorithm 1 shows one; more than one balances learning
+    /// against the cost of MPPI rollouts on a CPU).
+    pub updates_per_iteration: usize,
+    /// Windows per batch m (paper: 64).
+    pub batch: usize,
+    /// Discount γ of the returns-to-go (paper: 0.99).
+    pub gamma: f64,
+    /// The update rule: `riemannian` (the paper), `adam` or `sgd` (ablations).
+    pub optimizer: OptimizerKind,
+    /// Evaluate the DT acting alone every this many iterations (and after the last).
+    pub eval_every: usize,
+    /// Held-out evaluation episodes per evaluation.
+    pub eval_episodes: usize,
+    /// The evaluation return-to-go target is this multiple of the best discounted return of
+    /// the real MPPI episodes in the buffer (1 = "do as well as the planner did").
+    pub eval_target_scale: f64,
+    /// Write a resumable checkpoint every this many iterations (and after the last one, and
+    /// on Ctrl-C).
+    pub checkpoint_every: usize,
+    /// Checkpoint folders kept (the newest), besides `best.ckpt`.
+    pub keep_checkpoints: usize,
+    /// Evaluation episodes of each evaluation written to the run's MCAP log.
+    pub log_eval_episodes: usize,
+    /// The replay buffer.
+    pub buffer: BufferConfig,
+    /// The Decision Transformer (state and action sizes come from the task).
+    pub dt: DtConfig,
+    /// The optimiser.
+    pub optim: OptimConfig,
+    /// The behaviour policy.
+    pub mppi: MppiConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 200,
+            episodes_per_iteration: 1,
+            episode_seconds: 10.0,
+            updates_per_iteration: 10,
+            batch: 64,
+            gamma: 0.99,
+            optimizer: OptimizerKind::Riemannian,
+            eval_every: 10,
+            eval_episodes: 5,
+            eval_target_scale: 1.0,
+            checkpoint_every: 5,
+            keep_checkpoints: 3,
+            log_eval_episodes: 1,
+            buffer: BufferConfig::default(),
+            dt: DtConfig::default(),
+            optim: OptimConfig::default(),
+            mppi: MppiConfig::default(),
+        }
+    }
+}
+
+/// What goes into the replay buffer 𝒟 (Algorithm 1, line 6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BufferConfig {
+    /// Capacity in steps (all trajectories together); the oldest trajectories go first (FIFO).
+    pub capacity_steps: usize,
+    /// Store the real executed episodes.
+    pub store_episodes: bool,
+    /// Store MPPI's predicted trajectories (the T planned actions, predicted observations and
+    /// predicted rewards −ℓ).
+    pub store_predictions: bool,
+    /// Store the prediction of every n-th control step (1 = every one, as in the paper).
+    pub prediction_every: usize,
+}
+
+impl Default for BufferConfig {
+    fn default() -> Self {
+        Self { capacity_steps: 200_000, store_episodes: true, store_predictions: true, prediction_every: 1 }
+    }
+}
+
+/// The Decision Transformer's size (DESIGN §8 / the paper: 3 blocks, d 128, FF 512, K 20).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DtConfig {
+    /// Context K.
+    pub context: usize,
+    /// Hidden size.
+    pub d_model: usize,
+    /// GPT blocks.
+    pub n_layer: usize,
+    /// Attention heads.
+    pub n_head: usize,
+    /// Feed-forward width.
+    pub d_ff: usize,
+    /// Dropout.
+    pub dropout: f64,
+    /// Timestep embedding size (≥ episode steps + MPPI horizon).
+    pub max_timestep: usize,
+    /// Returns-to-go are divided by this before embedding.
+    pub return_scale: f64,
+}
+
+impl Default for DtConfig {
+    fn default() -> Self {
+        let d = DecisionTransformerConfig::new(1, 1);
+        Self {
+            context: d.context,
+            d_model: d.d_model,
+            n_layer: d.n_layer,
+            n_head: d.n_head,
+            d_ff: d.d_ff,
+            dropout: d.dropout,
+            max_timestep: d.max_timestep,
+            return_scale: d.return_scale,
+        }
+    }
+}
+
+impl DtConfig {
+    /// The burn config for a task with these observation and action sizes.
+    #[must_use]
+    pub fn model(&self, state_dim: usize, act_dim: usize) -> DecisionTransformerConfig {
+        DecisionTransformerConfig::new(state_dim, act_dim)
+            .with_context(self.context)
+            .with_d_model(self.d_model)
+            .with_n_layer(self.n_layer)
+            .with_n_head(self.n_head)
+            .with_d_ff(self.d_ff)
+            .with_dropout(self.dropout)
+            .with_max_timestep(self.max_timestep)
+            .with_return_scale(self.return_scale)
+    }
+}
+
+/// The optimiser: the paper's Riemannian trust region (δ_H 0.2, δ_KL 0.01, c 0.8, ε 1e-4,
+/// η_θ and λ from the paper's sweep ranges) and the learning rate of the Adam/SGD ablations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OptimConfig {
+    /// Entropy lower bound δ_H.
+    pub target_entropy: f64,
+    /// Dual learning rate η_β.
+    pub dual_lr: f64,
+    /// Initial β = log α.
+    pub initial_log_alpha: f64,
+    /// Forgetting factor λ of the metric EMA (paper sweep: 0.9–0.999).
+    pub forgetting: f64,
+    /// ε of Ĝ = mT (ĝ ⊙ ĝ + ε).
+    pub epsilon: f64,
+    /// Trust-region bound δ_KL.
+    pub max_kl: f64,
+    /// Contraction factor c of the line search.
+    pub contraction: f64,
+    /// Re-initialised step size η_θ (paper sweep: 1e-5–1e-3).
+    pub step_size: f64,
+    /// Line-search tries before the step is rejected.
+    pub max_backtracks: usize,
+    /// Option: divide Ḡ by 1 − λ^k (off in the paper).
+    pub bias_correction: bool,
+    /// Option: start the line search from √(2δ_KL / dᵀḠd) (off in the paper).
+    pub trpo_initial_step: bool,
+    /// Option: clip each direction coordinate to ±clip; 0 = off (the paper).
+    pub clip: f64,
+    /// Learning rate of the Adam and SGD ablations (Online-DT: 1e-4).
+    pub lr: f64,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        let m = MetricConfig::default();
+        let t = TrustRegionConfig::default();
+        Self {
+            target_entropy: 0.2,
+            dual_lr: 1e-3,
+            initial_log_alpha: 0.0,
+            forgetting: m.forgetting,
+            epsilon: m.epsilon,
+            max_kl: t.max_kl,
+            contraction: t.contraction,
+            step_size: t.initial_step,
+            max_backtracks: t.max_backtracks,
+            bias_correction: m.bias_correction,
+            trpo_initial_step: t.trpo_initial_step,
+            clip: 0.0,
+            lr: 1e-4,
+        }
+    }
+}
+
+impl OptimConfig {
+    /// The entropy dual.
+    #[must_use]
+    pub fn dual(&self) -> EntropyDual {
+        EntropyDual::new(self.target_entropy, self.dual_lr, self.initial_log_alpha)
+    }
+
+    /// The metric settings.
+    #[must_use]
+    pub fn metric(&self) -> MetricConfig {
+        MetricConfig { forgetting: self.forgetting, epsilon: self.epsilon, bias_correction: self.bias_correction }
+    }
+
+    /// The trust-region settings.
+    #[must_use]
+    pub fn trust(&self) -> TrustRegionConfig {
+        TrustRegionConfig {
+            max_kl: self.max_kl,
+            contraction: self.contraction,
+            initial_step: self.step_size,
+            max_backtracks: self.max_backtracks,
+            trpo_initial_step: self.trpo_initial_step,
+            clip: (self.clip > 0.0).then_some(self.clip),
+        }
+    }
+}
+
+/// An out-of-range or non-finite configuration value, named by its key path.
+#[derive(Debug, thiserror::Error)]
+#[error("invalid configuration value '{key}' = {value}: expected {expected}")]
+pub struct ConfigError {
+    /// Key path, e.g. `optim.max_kl`.
+    pub key: String,
+    /// The value found.
+    pub value: String,
+    /// What was expected.
+    pub expected: &'static str,
+}
+
+impl TrainConfig {
+    /// Checks every value; the error names the key path.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for the first bad value.
+    ///
+    /// # Example
+    /// ```
+    /// let mut c = guro_cli::train::TrainConfig::default();
+    /// assert!(c.validate().is_ok());
+    /// c.optim.max_kl = f64::NAN;
+    /// assert!(c.validate().unwrap_err().to_string().contains("optim.max_kl"));
+    /// ```
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn pos(key: &str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a finite number > 0" })
+            }
+        }
+        fn nonneg(key: &str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a finite number ≥ 0" })
+            }
+        }
+        fn unit(key: &str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 && v < 1.0 {
+                Ok(())
+            } else {
+                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a number in (0, 1)" })
+            }
+        }
+        fn count(key: &str, v: usize) -> Result<(), ConfigError> {
+            if v > 0 {
+                Ok(())
+            } else {
+                Err(ConfigError { key: key.into(), value: "0".into(), expected: "an integer ≥ 1" })
+            }
+        }
+        fn finite(key: &str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a finite number" })
+            }
+        }
+        count("iterations", self.iterations)?;
+        count("episodes_per_iteration", self.episodes_per_iteration)?;
+        pos("episode_seconds", self.episode_seconds)?;
+        count("updates_per_iteration", self.updates_per_iteration)?;
+        count("batch", self.batch)?;
+        if !(self.gamma.is_finite() && self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(ConfigError {
+                key: "gamma".into(),
+                value: self.gamma.to_string(),
+                expected: "a number in (0, 1]",
+            });
+        }
+        count("eval_every", self.eval_every)?;
+        count("eval_episodes", self.eval_episodes)?;
+        pos("eval_target_scale", self.eval_target_scale)?;
+        count("checkpoint_every", self.checkpoint_every)?;
+        count("keep_checkpoints", self.keep_checkpoints)?;
+        count("buffer.capacity_steps", self.buffer.capacity_steps)?;
+        count("buffer.prediction_every", self.buffer.prediction_every)?;
+        if !self.buffer.store_episodes && !self.buffer.store_predictions {
+            return Err(ConfigError {
+                key: "buffer.store_episodes".into(),
+                value: "false".into(),
+                expected: "store_episodes or store_predictions to be true",
+            });
+        }
+        let d = &self.dt;
+        count("dt.context", d.context)?;
+        count("dt.d_model", d.d_model)?;
+        count("dt.n_layer", d.n_layer)?;
+        count("dt.n_head", d.n_head)?;
+        if d.d_model % d.n_head != 0 {
+            return Err(ConfigError {
+                key: "dt.n_head".into(),
+                value: d.n_head.to_string(),
+                expected: "a divisor of dt.d_model",
+            });
+        }
+        count("dt.d_ff", d.d_ff)?;
+        if !(d.dropout.is_finite() && (0.0..1.0).contains(&d.dropout)) {
+            return Err(ConfigError {
+                key: "dt.dropout".into(),
+                value: d.dropout.to_string(),
+                expected: "a number in [0, 1)",
+            });
+        }
+        count("dt.max_timestep", d.max_timestep)?;
+        pos("dt.return_scale", d.return_scale)?;
+        let o = &self.optim;
+        finite("optim.target_entropy", o.target_entropy)?;
+        pos("optim.dual_lr", o.dual_lr)?;
+        finite("optim.initial_log_alpha", o.initial_log_alpha)?;
+        unit("optim.forgetting", o.forgetting)?;
+        pos("optim.epsilon", o.epsilon)?;
+        pos("optim.max_kl", o.max_kl)?;
+        unit("optim.contraction", o.contraction)?;
+        pos("optim.step_size", o.step_size)?;
+        count("optim.max_backtracks", o.max_backtracks)?;
+        nonneg("optim.clip", o.clip)?;
+        pos("optim.lr", o.lr)?;
+        self.mppi.validate().map_err(|e| match e {
+            guro_mpc::MpcError::InvalidConfig { ref field, .. } => {
+                ConfigError { key: format!("mppi.{field}"), value: e.to_string(), expected: "a valid MPPI setting" }
+            }
+            other => ConfigError { key: "mppi".into(), value: other.to_string(), expected: "valid MPPI settings" },
+        })?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DEFAULT: &str = include_str!("../../../../configs/default.toml");
+    const SMOKE: &str = include_str!("../../../../configs/smoke.toml");
+
+    #[test]
+    fn shipped_default_toml_is_exactly_the_defaults() {
+        let c: TrainConfig = crate::config::overlay(&TrainConfig::default(), DEFAULT, "configs/default.toml").unwrap();
+        assert_eq!(c, TrainConfig::default());
+    }
+
+    #[test]
+    fn smoke_toml_is_valid_and_small() {
+        let c: TrainConfig = crate::config::overlay(&TrainConfig::default(), SMOKE, "configs/smoke.toml").unwrap();
+        c.validate().unwrap();
+        assert!(c.iterations >= 2 && c.episode_seconds <= 1.0);
+    }
+
+    #[test]
+    fn defaults_are_the_papers_values() {
+        let c = TrainConfig::default();
+        assert_eq!((c.batch, c.gamma, c.mppi.horizon), (64, 0.99, 25));
+        let o = c.optim;
+        assert_eq!((o.target_entropy, o.max_kl, o.contraction, o.epsilon), (0.2, 0.01, 0.8, 1e-4));
+        assert!((1e-5..=1e-3).contains(&o.step_size) && (0.9..=0.999).contains(&o.forgetting));
+        assert_eq!(c.mppi.process_noise, 0.01);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let mut c = TrainConfig::default();
+        c.dt.n_head = 3;
+        assert!(c.validate().unwrap_err().to_string().contains("dt.n_head"));
+        let mut c = TrainConfig::default();
+        c.gamma = 1.5;
+        assert!(c.validate().unwrap_err().to_string().contains("gamma"));
+        let mut c = TrainConfig::default();
+        c.mppi.noise_std = -1.0;
+        assert!(c.validate().unwrap_err().to_string().contains("mppi.noise_std"));
+    }
+}

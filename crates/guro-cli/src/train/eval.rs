@@ -1,0 +1,154 @@
+//! The Decision Transformer acting alone on held-out episodes (used by `guro train` and
+//! `guro eval`): the same per-episode metrics as `guro sim` and `guro mpc`.
+
+use anyhow::Result;
+use burn::tensor::Device;
+use guro_dt::{Actor, DecisionTransformer, DecisionTransformerConfig, ObsNormalizer};
+use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use serde::Serialize;
+use serde_json::json;
+
+use crate::mcap_log::{Level, RunLog, ns};
+
+/// World seeds of the held-out evaluation episodes start here; training rollouts use seeds
+/// below it, so evaluation never replays a start state the DT was trained on.
+pub const EVAL_SEED_BASE: u64 = 1 << 40;
+
+/// Aggregate metrics of a set of evaluation episodes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct EvalSummary {
+    /// Mean undiscounted episode return.
+    pub mean_return: f64,
+    /// Mean reward per step over all episodes' steps.
+    pub mean_reward: f64,
+    /// Fraction of successful episodes.
+    pub success_rate: f64,
+    /// Fraction of episodes that ended in a fall.
+    pub fell_rate: f64,
+    /// Mean forward progress (m).
+    pub mean_progress_m: f64,
+    /// Episodes.
+    pub episodes: usize,
+}
+
+impl EvalSummary {
+    /// Summarises `episodes`.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::EpisodeMetrics;
+    /// let e = |r: f64, ok: bool| EpisodeMetrics { return_: r, mean_reward: r / 10.0, progress_m: 1.0, success: ok, fell: !ok, length: 10 };
+    /// let s = guro_cli::train::EvalSummary::of(&[e(-10.0, true), e(-30.0, false)]);
+    /// assert_eq!(s.mean_return, -20.0);
+    /// assert_eq!(s.mean_reward, -2.0);
+    /// assert_eq!(s.success_rate, 0.5);
+    /// ```
+    #[must_use]
+    pub fn of(episodes: &[EpisodeMetrics]) -> Self {
+        let n = episodes.len().max(1) as f64;
+        let steps: usize = episodes.iter().map(|m| m.length).sum();
+        Self {
+            mean_return: episodes.iter().map(|m| m.return_).sum::<f64>() / n,
+            mean_reward: episodes.iter().map(|m| m.return_).sum::<f64>() / steps.max(1) as f64,
+            success_rate: episodes.iter().filter(|m| m.success).count() as f64 / n,
+            fell_rate: episodes.iter().filter(|m| m.fell).count() as f64 / n,
+            mean_progress_m: episodes.iter().map(|m| m.progress_m).sum::<f64>() / n,
+            episodes: episodes.len(),
+        }
+    }
+}
+
+/// Where evaluation episodes are logged: the log, how many episodes to log, and the log clock
+/// (episodes are placed one after another on the log's timeline).
+pub struct EvalLog<'a> {
+    /// The log.
+    pub log: &'a mut RunLog,
+    /// Log at most this many of the episodes.
+    pub episodes: usize,
+    /// Log-clock position (ns) where the next episode starts; advanced by each logged episode.
+    pub clock_ns: &'a mut u64,
+    /// Extra fields for `/episode` (e.g. the training iteration).
+    pub extra: serde_json::Value,
+}
+
+/// Runs `seeds.len()` episodes of `task` with the DT acting alone (the mean action, clamped),
+/// conditioned on `target_return` (discounted with `gamma`). `model` should be in inference
+/// mode (`Module::valid`).
+///
+/// # Errors
+/// Log write errors.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    model: &DecisionTransformer,
+    config: &DecisionTransformerConfig,
+    normalizer: &ObsNormalizer,
+    task: &LocomotionTask,
+    seeds: &[u64],
+    target_return: f64,
+    gamma: f64,
+    device: &Device,
+    mut log: Option<EvalLog<'_>>,
+) -> Result<Vec<EpisodeMetrics>> {
+    let mut actor =
+        Actor::new(model.clone(), normalizer.clone(), config, target_return as f32, device).with_discount(gamma as f32);
+    let mut obs = vec![0.0; task.obs_dim()];
+    let mut scratch = Vec::new();
+    let mut out = Vec::with_capacity(seeds.len());
+    for (i, &seed) in seeds.iter().enumerate() {
+        actor.reset(target_return as f32);
+        let mut world = World::new(task, seed, 0);
+        let mut reward = 0.0;
+        let mut logging = log.as_mut().filter(|l| i < l.episodes);
+        if let Some(l) = logging.as_mut() {
+            l.log.set_time_offset(*l.clock_ns);
+            l.log.log(
+                0,
+                Level::Info,
+                &format!("evaluation episode {i} (world seed {seed}), target return {target_return:.3}"),
+            )?;
+        }
+        let metrics = loop {
+            world.observe(task, &mut obs);
+            let action = actor.act(&obs, reward);
+            if let Some(l) = logging.as_mut() {
+                let t_ns = ns(world.data().time());
+                guro_sim::state::capture(world.data(), &mut scratch);
+                task.apply_action(world.data_mut(), &action);
+                let ctrl = world.data().ctrl().to_vec();
+                l.log.sim_state(
+                    t_ns,
+                    world.data(),
+                    &scratch,
+                    &ctrl,
+                    json!({ "step": world.episode_step(), "episode": i }),
+                )?;
+            }
+            let step = world.step_no_reset(task, &action);
+            reward = step.reward;
+            if let Some(m) = step.finished {
+                break m;
+            }
+        };
+        if let Some(l) = logging.as_mut() {
+            let t_ns = ns(world.data().time());
+            guro_sim::state::capture(world.data(), &mut scratch);
+            let ctrl = world.data().ctrl().to_vec();
+            l.log.sim_state(
+                t_ns,
+                world.data(),
+                &scratch,
+                &ctrl,
+                json!({ "step": world.episode_step(), "episode": i, "final": true }),
+            )?;
+            let mut extra = json!({ "controller": "dt", "world_seed": seed, "target_return": target_return });
+            if let (serde_json::Value::Object(e), serde_json::Value::Object(x)) = (&mut extra, l.extra.clone()) {
+                e.extend(x);
+            }
+            l.log.episode(t_ns, i as u64, &metrics, extra)?;
+            *l.clock_ns += t_ns + 1_000_000_000;
+            l.log.set_time_offset(0);
+        }
+        out.push(metrics);
+    }
+    Ok(out)
+}

@@ -1,0 +1,53 @@
+//! Logs that do not break the progress bar: a `tracing` writer that prints above the bar.
+
+use std::io::Write;
+use std::sync::Mutex;
+
+use indicatif::ProgressBar;
+
+static BAR: Mutex<Option<ProgressBar>> = Mutex::new(None);
+
+/// Routes log lines above `bar` until [`detach`].
+pub fn attach(bar: &ProgressBar) {
+    if let Ok(mut b) = BAR.lock() {
+        *b = Some(bar.clone());
+    }
+}
+
+/// Stops routing log lines through the bar.
+pub fn detach() {
+    if let Ok(mut b) = BAR.lock() {
+        *b = None;
+    }
+}
+
+/// A stderr writer that suspends the progress bar (if any) while a line is written.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct BarWriter;
+
+impl Write for BarWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let bar = BAR.lock().ok().and_then(|b| b.clone());
+        match bar {
+            Some(bar) => bar.suspend(|| std::io::stderr().write_all(buf)).map(|()| buf.len()),
+            None => std::io::stderr().write_all(buf).map(|()| buf.len()),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        std::io::stderr().flush()
+    }
+}
+
+/// Installs the global `tracing` subscriber (level from `RUST_LOG`, default `info`), printing
+/// through [`BarWriter`]. Safe to call more than once.
+pub fn init_logging() {
+    let filter =
+        std::env::var("RUST_LOG").ok().and_then(|s| s.parse::<tracing::Level>().ok()).unwrap_or(tracing::Level::INFO);
+    let _ = tracing_subscriber::fmt()
+        .with_max_level(filter)
+        .with_target(false)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_writer(|| BarWriter)
+        .try_init();
+}

@@ -1,0 +1,408 @@
+//! A training run on disk: the run folder, `metrics.csv`, the MCAP log, checkpoints, plots,
+//! the progress bar and Ctrl-C.
+//!
+//! ```text
+//! runs/incline-riemannian-seed0-20261214-101500/
+//! ├── config.toml        resolved TrainConfig (the run's own, used by --resume)
+//! ├── task.toml          resolved task configuration
+//! ├── run.json           task, seed, command line
+//! ├── metrics.csv        one row per iteration
+//! ├── train.mcap         /train/scalars, evaluation episodes (/sim/state, /tf, /episode), /log
+//! ├── eval_return.png    evaluation return vs environment steps
+//! ├── loss.png           training loss vs iteration
+//! └── checkpoints/       iter-NNNNNN/ (resumable), LATEST, best.ckpt
+//! ```
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use guro_sim::{LocomotionTask, Task};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use super::algorithm::{IterationRecord, Trainer};
+use super::config::TrainConfig;
+use super::eval::{EvalLog, EvalSummary};
+use super::{checkpoint, plots};
+use crate::mcap_log::{Level, RunLog, RunMeta};
+
+/// What `guro train` was asked to do.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Task name (ignored with `resume`: the run's own task is used).
+    pub task: String,
+    /// Seed (ignored with `resume`).
+    pub seed: u64,
+    /// TOML overrides of [`TrainConfig`] (ignored with `resume`).
+    pub config: Option<PathBuf>,
+    /// TOML overrides of the task's configuration (ignored with `resume`).
+    pub task_config: Option<PathBuf>,
+    /// Run folder (default `runs/<task>-<optimizer>-seed<N>-<time>`).
+    pub out: Option<PathBuf>,
+    /// Continue this run folder from its last checkpoint.
+    pub resume: Option<PathBuf>,
+    /// Override the number of iterations (e.g. to extend a resumed run).
+    pub iterations: Option<usize>,
+    /// Override the update rule (ignored with `resume`).
+    pub optimizer: Option<guro_optim::OptimizerKind>,
+    /// Show the progress bar (stderr).
+    pub progress: bool,
+}
+
+/// `run.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunFile {
+    /// Task name.
+    pub task: String,
+    /// Seed.
+    pub seed: u64,
+    /// guro-rs version that created the run.
+    pub version: String,
+}
+
+/// What a finished (or interrupted) run reports; `guro train --json` prints it.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    /// The run folder.
+    pub run_dir: String,
+    /// The final checkpoint's model file (`guro eval --checkpoint`).
+    pub checkpoint: Option<String>,
+    /// The best evaluation's model file.
+    pub best_checkpoint: Option<String>,
+    /// Iterations completed.
+    pub iterations: usize,
+    /// Real-simulation physics steps.
+    pub env_steps: u64,
+    /// Planning-model physics steps.
+    pub planner_steps: u64,
+    /// Total training wall time (s), resumed sessions included.
+    pub wall_s: f64,
+    /// Time split (s).
+    pub timers: super::Timers,
+    /// The last evaluation.
+    pub final_eval: Option<EvalSummary>,
+    /// Mean reward per step of the MPPI episodes of the last iteration.
+    pub mppi_mean_reward: Option<f64>,
+    /// Whether Ctrl-C stopped the run early.
+    pub interrupted: bool,
+}
+
+const CSV_HEADER: &str = "iteration,env_steps,planner_steps,wall_s,sim_s,plan_s,learn_s,eval_s,loss,nll,entropy,alpha,kl,backtracks,accepted,step_size,mppi_return,mppi_mean_reward,mppi_success,buffer_episodes,buffer_predictions,buffer_steps,eval_return,eval_mean_reward,eval_success,eval_fell,eval_progress_m";
+
+fn csv_row(r: &IterationRecord) -> String {
+    let t = &r.timers;
+    let e = r.eval.map_or_else(
+        || ",,,,".to_string(),
+        |e| {
+            format!(
+                "{:?},{:?},{:?},{:?},{:?}",
+                e.mean_return, e.mean_reward, e.success_rate, e.fell_rate, e.mean_progress_m
+            )
+        },
+    );
+    format!(
+        "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:?},{:?},{:?},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{},{},{},{e}",
+        r.iteration,
+        r.env_steps,
+        r.planner_steps,
+        t.wall_s,
+        t.sim_s,
+        t.plan_s,
+        t.learn_s,
+        t.eval_s,
+        r.loss,
+        r.nll,
+        r.entropy,
+        r.alpha,
+        r.kl,
+        r.backtracks,
+        r.accepted,
+        r.step_size,
+        r.mppi_return,
+        r.mppi_mean_reward,
+        r.mppi_success,
+        r.buffer_episodes,
+        r.buffer_predictions,
+        r.buffer_steps,
+    )
+}
+
+/// Writes `text` to `path` through a temporary sibling and a rename.
+fn write_atomic(path: &Path, text: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write '{}'", path.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write '{}'", path.display()))
+}
+
+/// Creates (or, for a resume, reads) the run folder and everything needed before any work.
+fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBuf)> {
+    if let Some(dir) = &opts.resume {
+        let cfg_path = dir.join("config.toml");
+        if !cfg_path.is_file() {
+            bail!("cannot resume '{}': it has no config.toml (is it a guro train run folder?)", dir.display());
+        }
+        let mut cfg: TrainConfig = crate::config::overlay_file(&TrainConfig::default(), &cfg_path)?;
+        if let Some(n) = opts.iterations {
+            cfg.iterations = n;
+        }
+        cfg.validate().with_context(|| format!("in '{}'", cfg_path.display()))?;
+        let rp = dir.join("run.json");
+        let run: RunFile =
+            serde_json::from_slice(&std::fs::read(&rp).with_context(|| format!("cannot read '{}'", rp.display()))?)
+                .with_context(|| format!("'{}' is not a valid run file", rp.display()))?;
+        write_atomic(&cfg_path, toml::to_string(&cfg)?.as_bytes())?;
+        return Ok((dir.clone(), cfg, run, dir.join("task.toml")));
+    }
+    let mut cfg = match &opts.config {
+        Some(p) => crate::config::overlay_file(&TrainConfig::default(), p)?,
+        None => TrainConfig::default(),
+    };
+    if let Some(n) = opts.iterations {
+        cfg.iterations = n;
+    }
+    if let Some(k) = opts.optimizer {
+        cfg.optimizer = k;
+    }
+    let source = opts.config.as_ref().map_or_else(|| "the defaults".to_string(), |p| format!("'{}'", p.display()));
+    cfg.validate().with_context(|| format!("in {source}"))?;
+    // The task must exist before a folder is made for it.
+    let mut task_cfg = guro_sim::LocomotionConfig::preset(&opts.task, opts.seed)?;
+    if let Some(p) = &opts.task_config {
+        task_cfg = crate::config::overlay_file(&task_cfg, p)?;
+    }
+    let dir = opts.out.clone().unwrap_or_else(|| {
+        let opt =
+            serde_json::to_value(cfg.optimizer).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+        PathBuf::from("runs").join(format!("{}-{opt}-seed{}-{now}", opts.task, opts.seed))
+    });
+    if dir.join("checkpoints").exists() {
+        bail!(
+            "'{}' already holds a run; use --resume {} to continue it, or choose another --out",
+            dir.display(),
+            dir.display()
+        );
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run folder '{}'", dir.display()))?;
+    write_atomic(&dir.join("config.toml"), toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
+    let task_path = dir.join("task.toml");
+    write_atomic(&task_path, toml::to_string(&task_cfg).context("cannot serialise the task config")?.as_bytes())?;
+    let run = RunFile { task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
+    write_atomic(&dir.join("run.json"), &serde_json::to_vec_pretty(&run)?)?;
+    Ok((dir, cfg, run, task_path))
+}
+
+/// Builds the task of a run from its saved configuration.
+fn task_of(run: &RunFile, task_path: &Path, cfg: &TrainConfig) -> Result<Arc<LocomotionTask>> {
+    Ok(Arc::new(crate::commands::sim::build_task(&run.task, run.seed, cfg.episode_seconds, None, Some(task_path))?))
+}
+
+/// Copies the messages of an earlier log up to `until_ns` into `log` (on resume), so the run
+/// keeps one log whose iterations agree with `metrics.csv`.
+fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
+    let Ok(bytes) = std::fs::read(old) else { return Ok(()) };
+    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("cannot read '{}'", old.display()))? {
+        let m = m.with_context(|| format!("cannot read '{}'", old.display()))?;
+        if m.log_time >= until_ns || (m.channel.topic == "/scene" && m.log_time == 0) {
+            continue;
+        }
+        let schema = m.channel.schema.as_ref().map(|s| (s.name.clone(), s.data.to_vec()));
+        log.copy_message(&m.channel.topic, schema, m.log_time, &m.data)?;
+    }
+    Ok(())
+}
+
+/// Runs (or resumes) a training run. `stop` is raised by Ctrl-C.
+///
+/// # Errors
+/// Bad configuration, unwritable run folder (before any work), corrupt checkpoint, I/O.
+pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
+    let (dir, cfg, run, task_path) = prepare(opts)?;
+    let task = task_of(&run, &task_path, &cfg)?;
+    let mut trainer = Trainer::new(cfg.clone(), task.clone(), run.seed);
+    let mut rows: Vec<String> = Vec::new();
+    let csv_path = dir.join("metrics.csv");
+    if opts.resume.is_some() {
+        let ckpt = checkpoint::latest(&dir)?;
+        checkpoint::load(&ckpt, &mut trainer)?;
+        if let Ok(text) = std::fs::read_to_string(&csv_path) {
+            rows = text
+                .lines()
+                .skip(1)
+                .filter(|l| {
+                    l.split(',')
+                        .next()
+                        .and_then(|i| i.parse::<usize>().ok())
+                        .is_some_and(|i| i <= trainer.progress.iteration)
+                })
+                .map(str::to_string)
+                .collect();
+        }
+        tracing::info!("resuming {} from {} (iteration {})", dir.display(), ckpt.display(), trainer.progress.iteration);
+    }
+    let log_path = dir.join("train.mcap");
+    let meta = RunMeta {
+        command: "train".into(),
+        task: task.name().into(),
+        seed: run.seed,
+        config: json!({ "train": cfg, "task": task.config() }),
+    };
+    let mut log = RunLog::create(&log_path, task.as_ref(), &meta)?;
+    if opts.resume.is_some() {
+        carry_log(&log_path, &mut log, trainer.progress.log_clock_ns)?;
+    }
+    log.log(
+        trainer.progress.log_clock_ns,
+        Level::Info,
+        &format!("guro train: task {} seed {} optimizer {:?}", task.name(), run.seed, cfg.optimizer),
+    )?;
+
+    let bar = if opts.progress { ProgressBar::new(cfg.iterations as u64) } else { ProgressBar::hidden() };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} it  {msg}  ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_position(trainer.progress.iteration as u64);
+    super::progress::attach(&bar);
+
+    let mut last_ckpt: Option<PathBuf> = None;
+    let mut best: Option<PathBuf> =
+        dir.join("checkpoints/best.ckpt").is_file().then(|| dir.join("checkpoints/best.ckpt"));
+    let mut last_record: Option<IterationRecord> = None;
+    let mut last_eval: Option<EvalSummary> = None;
+    let mut interrupted = false;
+    while trainer.progress.iteration < cfg.iterations {
+        let mut clock = trainer.progress.log_clock_ns;
+        let k = trainer.progress.iteration + 1;
+        let eval_log = EvalLog {
+            log: &mut log,
+            episodes: cfg.log_eval_episodes,
+            clock_ns: &mut clock,
+            extra: json!({ "iteration": k }),
+        };
+        let t0 = Instant::now();
+        let Some(mut record) = trainer.iteration(stop, Some(eval_log))? else {
+            interrupted = true;
+            break;
+        };
+        let in_iteration = t0.elapsed().as_secs_f64();
+        trainer.progress.timers.wall_s += in_iteration;
+        record.timers.wall_s = trainer.progress.timers.wall_s;
+        log.write("/train/scalars", clock, &serde_json::to_value(record)?)?;
+        trainer.progress.log_clock_ns = clock + 1_000_000;
+        rows.push(csv_row(&record));
+        write_atomic(&csv_path, format!("{CSV_HEADER}\n{}\n", rows.join("\n")).as_bytes())?;
+        let improved = record.eval.is_some_and(|e| trainer.progress.best_eval_return == Some(e.mean_return));
+        if k % cfg.checkpoint_every == 0 || k == cfg.iterations || improved {
+            let p = checkpoint::save(&dir, &trainer)?;
+            checkpoint::prune(&dir, cfg.keep_checkpoints)?;
+            if improved {
+                best = Some(checkpoint::save_best(&dir, &p)?);
+            }
+            last_ckpt = Some(p);
+        }
+        if let Some(e) = record.eval {
+            last_eval = Some(e);
+            tracing::info!(
+                "iteration {k}: eval return {:.2}, mean reward {:.4}, success {:.0}% (MPPI mean reward {:.4})",
+                e.mean_return,
+                e.mean_reward,
+                100.0 * e.success_rate,
+                record.mppi_mean_reward
+            );
+        }
+        bar.set_position(k as u64);
+        bar.set_message(format!(
+            "env {}  loss {:.3}  eval {}",
+            record.env_steps,
+            record.loss,
+            last_eval.map_or("-".into(), |e| format!("{:.2}", e.mean_return))
+        ));
+        last_record = Some(record);
+        trainer.progress.timers.wall_s += t0.elapsed().as_secs_f64() - in_iteration;
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+    }
+    if last_ckpt.is_none() || interrupted {
+        if trainer.progress.iteration > 0 {
+            last_ckpt = Some(checkpoint::save(&dir, &trainer)?);
+            checkpoint::prune(&dir, cfg.keep_checkpoints)?;
+        } else {
+            last_ckpt = None;
+        }
+    }
+    bar.finish_and_clear();
+    super::progress::detach();
+    if interrupted {
+        log.log(trainer.progress.log_clock_ns, Level::Warning, "interrupted; resume with --resume")?;
+        tracing::warn!(
+            "interrupted after iteration {}; continue with: guro train --resume {}",
+            trainer.progress.iteration,
+            dir.display()
+        );
+    }
+    log.finish()?;
+    if let Err(e) = draw_plots(&dir, &csv_path) {
+        tracing::warn!("no plots: {e:#}");
+    }
+    Ok(TrainSummary {
+        run_dir: dir.display().to_string(),
+        checkpoint: last_ckpt.map(|p| p.display().to_string()),
+        best_checkpoint: best.map(|p| p.display().to_string()),
+        iterations: trainer.progress.iteration,
+        env_steps: trainer.progress.env_steps,
+        planner_steps: trainer.progress.planner_steps,
+        wall_s: trainer.progress.timers.wall_s,
+        timers: trainer.progress.timers,
+        final_eval: last_eval,
+        mppi_mean_reward: last_record.map(|r| r.mppi_mean_reward),
+        interrupted,
+    })
+}
+
+/// `eval_return.png` and `loss.png` from `metrics.csv`.
+fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(csv).with_context(|| format!("cannot read '{}'", csv.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (Some(it), Some(env), Some(loss), Some(ret)) =
+        (col("iteration"), col("env_steps"), col("loss"), col("eval_return"))
+    else {
+        bail!("'{}' lacks the expected columns", csv.display());
+    };
+    let (mut loss_pts, mut ret_pts) = (Vec::new(), Vec::new());
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+        if let (Some(i), Some(v)) = (num(it), num(loss)) {
+            loss_pts.push((i, v));
+        }
+        if let (Some(e), Some(v)) = (num(env), num(ret)) {
+            ret_pts.push((e, v));
+        }
+    }
+    let draw = |name: &str, title: &str, x: &str, y: &str, pts: Vec<(f64, f64)>| -> Result<()> {
+        let path = dir.join(name);
+        let tmp = dir.join(format!(".{name}.tmp.png"));
+        plots::line_chart(&tmp, title, x, y, &[("", pts)])?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write '{}'", path.display()))
+    };
+    draw("loss.png", "Training loss", "iteration", "loss L", loss_pts)?;
+    if !ret_pts.is_empty() {
+        draw(
+            "eval_return.png",
+            "DT acting alone: evaluation return",
+            "environment (physics) steps",
+            "mean episode return",
+            ret_pts,
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,231 @@
+//! `guro train` and `guro eval` end to end on `configs/smoke.toml`: every task trains, the run
+//! folder has what it promises, resuming is exact, and bad input is named.
+
+use std::path::Path;
+
+use assert_cmd::Command;
+
+const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/smoke.toml");
+
+fn guro() -> Command {
+    Command::cargo_bin("guro").unwrap()
+}
+
+fn last_json(out: &[u8]) -> serde_json::Value {
+    let text = String::from_utf8_lossy(out);
+    let line = text.lines().last().expect("no output");
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
+}
+
+fn train(args: &[&str]) -> serde_json::Value {
+    last_json(&guro().arg("train").args(args).arg("--json").assert().success().get_output().stdout.clone())
+}
+
+fn failure(args: &[&str]) -> String {
+    String::from_utf8_lossy(&guro().args(args).assert().failure().get_output().stderr).to_string()
+}
+
+/// metrics.csv rows without the timing columns (wall_s, sim_s, plan_s, learn_s, eval_s).
+fn rows_without_timing(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            [&f[..3], &f[8..]].concat().join(",")
+        })
+        .collect()
+}
+
+/// Count of messages per topic in an MCAP file.
+fn topics(path: &Path) -> std::collections::BTreeMap<String, usize> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut out = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        *out.entry(m.unwrap().channel.topic.clone()).or_insert(0) += 1;
+    }
+    out
+}
+
+fn scalars_iterations(path: &Path) -> Vec<u64> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic == "/train/scalars")
+        .map(|m| serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["iteration"].as_u64().unwrap())
+        .collect()
+}
+
+#[test]
+fn smoke_config_trains_every_task_and_fills_the_run_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    for task in ["flat", "uneven", "stairs", "incline"] {
+        let dir = tmp.path().join(task);
+        let v = train(&["--task", task, "--config", SMOKE, "--out", dir.to_str().unwrap()]);
+        for key in ["run_dir", "checkpoint", "iterations", "env_steps", "planner_steps", "wall_s", "final_eval"] {
+            assert!(v.get(key).is_some(), "{task}: missing {key} in {v}");
+        }
+        assert_eq!(v["iterations"], 3, "{task}");
+        assert!(
+            v["env_steps"].as_u64().unwrap() > 0
+                && v["planner_steps"].as_u64().unwrap() > v["env_steps"].as_u64().unwrap()
+        );
+        assert!(v["final_eval"]["mean_return"].is_number(), "{v}");
+        for f in ["config.toml", "task.toml", "run.json", "metrics.csv", "train.mcap", "loss.png", "eval_return.png"] {
+            assert!(dir.join(f).is_file(), "{task}: no {f}");
+        }
+        assert!(Path::new(v["checkpoint"].as_str().unwrap()).is_file());
+        // metrics.csv and the MCAP agree on the iteration count
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 3);
+        assert_eq!(scalars_iterations(&dir.join("train.mcap")), vec![1, 2, 3]);
+        let t = topics(&dir.join("train.mcap"));
+        assert!(
+            t.get("/sim/state").copied().unwrap_or(0) > 10 && t.contains_key("/tf") && t.contains_key("/log"),
+            "{t:?}"
+        );
+        assert_eq!(t.get("/episode"), Some(&2), "one logged evaluation episode at iterations 2 and 3");
+        // the resolved config is the run's: it parses back and carries the smoke values
+        let cfg: toml::Value = toml::from_str(&std::fs::read_to_string(dir.join("config.toml")).unwrap()).unwrap();
+        assert_eq!(cfg["iterations"].as_integer(), Some(3));
+        assert_eq!(cfg["mppi"]["samples"].as_integer(), Some(8));
+    }
+}
+
+#[test]
+fn resume_continues_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    // the TRPO-style initial step makes the Riemannian steps accepted, so the metric state
+    // (and not only the model) has to survive the resume
+    let cfg = tmp.path().join("cfg.toml");
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    std::fs::write(&cfg, smoke.replace("[buffer]", "[optim]\ntrpo_initial_step = true\n\n[buffer]")).unwrap();
+    for opt in ["riemannian", "adam"] {
+        let (a, b) = (tmp.path().join(format!("{opt}-straight")), tmp.path().join(format!("{opt}-resumed")));
+        let c = cfg.to_str().unwrap();
+        train(&[
+            "--task",
+            "flat",
+            "--config",
+            c,
+            "--optimizer",
+            opt,
+            "--iterations",
+            "4",
+            "--out",
+            a.to_str().unwrap(),
+        ]);
+        train(&[
+            "--task",
+            "flat",
+            "--config",
+            c,
+            "--optimizer",
+            opt,
+            "--iterations",
+            "2",
+            "--out",
+            b.to_str().unwrap(),
+        ]);
+        let v = train(&["--resume", b.to_str().unwrap(), "--iterations", "4"]);
+        assert_eq!(v["iterations"], 4);
+        assert_eq!(rows_without_timing(&a), rows_without_timing(&b), "{opt}");
+        assert_eq!(scalars_iterations(&b.join("train.mcap")), vec![1, 2, 3, 4], "{opt}");
+        if opt == "riemannian" {
+            let csv = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+            let accepted: f64 =
+                csv.lines().skip(1).map(|l| l.split(',').nth(14).unwrap().parse::<f64>().unwrap()).sum();
+            assert!(accepted > 0.0, "no accepted step: the test would not exercise the metric\n{csv}");
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    train(&["--task", "stairs", "--config", SMOKE, "--seed", "7", "--out", a.to_str().unwrap()]);
+    train(&["--task", "stairs", "--config", SMOKE, "--seed", "7", "--out", b.to_str().unwrap()]);
+    assert_eq!(rows_without_timing(&a), rows_without_timing(&b));
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = |text: &str| {
+        let p = tmp.path().join("bad.toml");
+        std::fs::write(&p, text).unwrap();
+        let out = tmp.path().join("never");
+        let e = failure(&["train", "--task", "flat", "--config", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(!out.exists(), "a run folder was created for a bad config");
+        e
+    };
+    let e = bad("[optim]\nmax_kll = 0.1");
+    assert!(e.contains("optim.max_kll") && e.contains("bad.toml"), "{e}");
+    let e = bad("[optim]\nmax_kl = nan");
+    assert!(e.contains("optim.max_kl"), "{e}");
+    let e = bad("batch = \"many\"");
+    assert!(e.contains("batch") && e.contains("bad.toml"), "{e}");
+    let e = bad("[mppi]\nsamples = 0");
+    assert!(e.contains("mppi.samples"), "{e}");
+    let e = bad("iterations = [");
+    assert!(e.contains("malformed TOML") && e.contains("bad.toml"), "{e}");
+}
+
+#[test]
+fn unwritable_out_fails_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let out = file.join("run");
+    let e = failure(&["train", "--task", "flat", "--config", SMOKE, "--out", out.to_str().unwrap()]);
+    assert!(e.contains(out.to_str().unwrap()), "{e}");
+    let e = failure(&["train", "--task", "moon", "--out", tmp.path().join("m").to_str().unwrap()]);
+    assert!(e.contains("moon") && e.contains("incline"), "{e}");
+    assert!(!tmp.path().join("m").exists());
+}
+
+#[test]
+fn eval_reports_the_dt_alone_and_names_a_corrupt_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let v = train(&["--task", "incline", "--config", SMOKE, "--out", dir.to_str().unwrap()]);
+    let ckpt = v["checkpoint"].as_str().unwrap().to_string();
+    let log = tmp.path().join("eval.mcap");
+    let out = guro()
+        .args(["eval", "--checkpoint", &ckpt, "--task", "incline", "--episodes", "2", "--seconds", "0.2", "--json"])
+        .args(["--log", log.to_str().unwrap()])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let e = last_json(&out);
+    for key in ["per_episode", "episodes", "mean_return", "mean_reward", "success_rate", "fell_rate", "mean_progress_m"]
+    {
+        assert!(e.get(key).is_some(), "missing {key} in {e}");
+    }
+    assert_eq!(e["per_episode"].as_array().unwrap().len(), 2);
+    assert_eq!(e["episodes"], 2);
+    assert_eq!(topics(&log).get("/episode"), Some(&2));
+    // the same checkpoint and seed give the same episodes
+    let again = guro()
+        .args(["eval", "--checkpoint", &ckpt, "--task", "incline", "--episodes", "2", "--seconds", "0.2", "--json"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    assert_eq!(last_json(&again)["per_episode"], e["per_episode"]);
+    // corrupt and missing checkpoints
+    let junk = tmp.path().join("junk.ckpt");
+    std::fs::write(&junk, b"GURO-DT 1\nnot really").unwrap();
+    let err = failure(&["eval", "--checkpoint", junk.to_str().unwrap(), "--task", "incline"]);
+    assert!(err.contains("junk.ckpt") && err.contains("not a valid"), "{err}");
+    let err = failure(&["eval", "--checkpoint", ckpt.as_str(), "--task", "flat"]);
+    assert!(err.contains("observations"), "{err}");
+    // a resume of something that is not a run
+    let err = failure(&["train", "--resume", tmp.path().to_str().unwrap()]);
+    assert!(err.contains("config.toml"), "{err}");
+}
