@@ -73,6 +73,21 @@ impl PolicyObjective<DecisionTransformer> for DtBatch {
     fn tokens(&self) -> usize {
         self.tokens
     }
+
+    fn entropy_and_loss(
+        &self,
+        model: &DecisionTransformer,
+        alpha_of: &mut dyn FnMut(f64) -> f64,
+        target_entropy: f64,
+    ) -> (f64, f64, Tensor<1>) {
+        let p = model.forward(&self.window);
+        let h = p.entropy();
+        let entropy = self.masked_mean(h.clone()).into_scalar::<f32>() as f64;
+        let alpha = alpha_of(entropy);
+        let per_token =
+            p.log_prob(self.window.actions.clone()).neg() + h.neg().add_scalar(target_entropy).mul_scalar(alpha);
+        (entropy, alpha, self.masked_mean(per_token))
+    }
 }
 
 /// A copy of `w` on `device`.

@@ -25,6 +25,19 @@ pub trait PolicyObjective<M: Module> {
     fn kl_from_reference(&self, model: &M) -> f64;
     /// Number of unpadded action tokens mT.
     fn tokens(&self) -> usize;
+    /// The mean entropy, then α = `alpha_of(entropy)` (the dual update), then the loss with that
+    /// α — by default [`PolicyObjective::mean_entropy`] followed by [`PolicyObjective::loss`];
+    /// implementations may share one forward pass between the two.
+    fn entropy_and_loss(
+        &self,
+        model: &M,
+        alpha_of: &mut dyn FnMut(f64) -> f64,
+        target_entropy: f64,
+    ) -> (f64, f64, Tensor<1>) {
+        let entropy = self.mean_entropy(model);
+        let alpha = alpha_of(entropy);
+        (entropy, alpha, self.loss(model, alpha, target_entropy))
+    }
 }
 
 /// Trust-region settings (paper values).
@@ -70,7 +83,7 @@ pub struct StepReport {
     pub kl: f64,
     /// L(θ) before the step.
     pub loss_before: f64,
-    /// L(θ) after the step.
+    /// L after the step (Riemannian; NaN for Adam and SGD, where it is not measured).
     pub loss_after: f64,
     /// α used in the loss.
     pub alpha: f64,
@@ -149,14 +162,15 @@ impl RiemannianTrustRegion {
 
     /// One iteration of Algorithm 1, lines 8–22, on the batch behind `objective`.
     pub fn step<M: Module, O: PolicyObjective<M>>(&mut self, model: M, objective: &O) -> (M, StepReport) {
-        // lines 8–9: entropies and the dual update (Eq. dual)
-        let entropy = objective.mean_entropy(&model);
-        let alpha = self.dual.update(entropy);
+        // lines 8–9: entropies and the dual update (Eq. dual); the loss of line 14 is built from
+        // the same forward pass
+        let target = self.dual.target_entropy;
+        let dual = &mut self.dual;
+        let (entropy, alpha, loss) = objective.entropy_and_loss(&model, &mut |h| dual.update(h), target);
         // lines 10–13: sampled-action gradient ĝ (Eq. gradient), Ĝ and its EMA
         let g_hat = flat_grads(&model, &GradientsParams::from_grads(objective.sampled_nll(&model).backward(), &model));
         self.metric.update(&g_hat, objective.tokens());
         // line 14: Euclidean gradient of the entropy-regularised loss (Eq. euclidean_gradient)
-        let loss = objective.loss(&model, alpha, self.dual.target_entropy);
         let loss_before = loss.clone().into_scalar::<f32>() as f64;
         let grad = flat_grads(&model, &GradientsParams::from_grads(loss.backward(), &model));
         // line 15: Riemannian direction d = −Ḡ^† ⊙ ∇L
@@ -322,14 +336,14 @@ impl Optimizer {
         match self {
             Optimizer::Riemannian(r) => r.step(model, objective),
             Optimizer::Adam { dual, optim, lr } | Optimizer::Sgd { dual, optim, lr } => {
-                let entropy = objective.mean_entropy(&model);
-                let alpha = dual.update(entropy);
-                let loss = objective.loss(&model, alpha, dual.target_entropy);
+                let target = dual.target_entropy;
+                let (entropy, alpha, loss) = objective.entropy_and_loss(&model, &mut |h| dual.update(h), target);
                 let loss_before = loss.clone().into_scalar::<f32>() as f64;
                 let grads = GradientsParams::from_grads(loss.backward(), &model);
                 let model = optim.step(*lr, model, grads);
                 let kl = objective.kl_from_reference(&model);
-                let loss_after = objective.loss(&model, alpha, dual.target_entropy).into_scalar::<f32>() as f64;
+                // not measured for Adam / SGD (it would cost a forward pass per iteration)
+                let loss_after = f64::NAN;
                 let report = StepReport {
                     accepted: true,
                     backtracks: 0,

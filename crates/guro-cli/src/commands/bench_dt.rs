@@ -11,7 +11,7 @@ use anyhow::Result;
 use burn::module::Module;
 use burn::tensor::Device;
 use guro_dt::{Actor, DecisionTransformerConfig, ObsNormalizer, Trajectory, sample_windows};
-use guro_optim::{EntropyDual, MetricConfig, Optimizer, OptimizerKind, TrustRegionConfig};
+use guro_optim::{MetricConfig, Optimizer, OptimizerKind, TrustRegionConfig};
 use guro_sim::Task;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
@@ -73,7 +73,8 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
         let mut model = cfg.init(&device);
         params = model.num_params();
         let trust = TrustRegionConfig { trpo_initial_step: true, ..Default::default() };
-        let mut opt = Optimizer::new(kind, EntropyDual::new(0.2, 1e-3, 0.0), MetricConfig::default(), trust, 1e-4);
+        let mut opt =
+            Optimizer::new(kind, crate::train::OptimConfig::default().dual(), MetricConfig::default(), trust, 1e-4);
         let mut times = Vec::new();
         for i in 0..=n {
             let w = sample_windows(&trajs, batch, context, 0.99, cfg.max_timestep, &mut rng, &device);

@@ -13,7 +13,7 @@ use std::time::Instant;
 use anyhow::Result;
 use burn::tensor::Device;
 use guro_dt::{DecisionTransformerConfig, Trajectory, sample_windows};
-use guro_optim::{EntropyDual, MetricConfig, Optimizer, OptimizerKind, TrustRegionConfig};
+use guro_optim::{MetricConfig, Optimizer, OptimizerKind, TrustRegionConfig};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -144,7 +144,7 @@ fn run_variant(v: &Variant, args: &BenchOptimArgs, cfg: &DecisionTransformerConf
     let eval_window = sample_windows(&held, 256, cfg.context, 0.99, cfg.max_timestep, &mut rng, &device);
     let eval_batch = DtBatch::new(&model, eval_window.clone(), &mut rng);
     let initial_nll = eval_batch.nll(&model);
-    let dual = EntropyDual::new(0.2, 1e-3, 0.0);
+    let dual = crate::train::OptimConfig::default().dual();
     let mut opt = Optimizer::new(v.kind, dual, v.metric, v.trust, v.lr);
     let (mut curve, mut times, mut accepted) = (vec![(0, initial_nll)], Vec::new(), 0usize);
     let (mut hit, mut hit_s, mut wall) = (None, None, 0.0);

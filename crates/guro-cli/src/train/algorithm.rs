@@ -234,7 +234,7 @@ impl Trainer {
         self.progress.timers.learn_s += t_learn.elapsed().as_secs_f64();
 
         // Evaluate the DT acting alone on held-out seeds.
-        let eval = if k % cfg.eval_every == 0 || k == cfg.iterations {
+        let eval = if k.is_multiple_of(cfg.eval_every) || k == cfg.iterations {
             let t_eval = Instant::now();
             let episodes = self.evaluate(log)?;
             self.progress.timers.eval_s += t_eval.elapsed().as_secs_f64();
@@ -274,7 +274,7 @@ impl Trainer {
             plan_s += t0.elapsed().as_secs_f64();
             planner_steps += plan.physics_steps;
             let step = world.episode_step();
-            if self.config.buffer.store_predictions && step % every == 0 {
+            if self.config.buffer.store_predictions && step.is_multiple_of(every) {
                 let horizon = plan.costs.len();
                 predictions.push(Trajectory {
                     states: plan.observations[..horizon * od].iter().map(|&v| v as f32).collect(),

@@ -159,7 +159,9 @@ pub struct OptimConfig {
     pub target_entropy: f64,
     /// Dual learning rate η_β.
     pub dual_lr: f64,
-    /// Initial β = log α.
+    /// Initial β = log α (default ln 0.1: α₀ = 0.1, Online-DT's initial temperature; with
+    /// α₀ = 1 the entropy term cancels the NLL's pull on the log-stds and the policy barely
+    /// sharpens for hundreds of iterations — see BENCHMARKS.md).
     pub initial_log_alpha: f64,
     /// Forgetting factor λ of the metric EMA (paper sweep: 0.9–0.999).
     pub forgetting: f64,
@@ -190,7 +192,7 @@ impl Default for OptimConfig {
         Self {
             target_entropy: 0.2,
             dual_lr: 1e-3,
-            initial_log_alpha: 0.0,
+            initial_log_alpha: 0.1f64.ln(),
             forgetting: m.forgetting,
             epsilon: m.epsilon,
             max_kl: t.max_kl,
@@ -324,7 +326,7 @@ impl TrainConfig {
         count("dt.d_model", d.d_model)?;
         count("dt.n_layer", d.n_layer)?;
         count("dt.n_head", d.n_head)?;
-        if d.d_model % d.n_head != 0 {
+        if !d.d_model.is_multiple_of(d.n_head) {
             return Err(ConfigError {
                 key: "dt.n_head".into(),
                 value: d.n_head.to_string(),
@@ -399,8 +401,7 @@ mod tests {
         let mut c = TrainConfig::default();
         c.dt.n_head = 3;
         assert!(c.validate().unwrap_err().to_string().contains("dt.n_head"));
-        let mut c = TrainConfig::default();
-        c.gamma = 1.5;
+        let c = TrainConfig { gamma: 1.5, ..TrainConfig::default() };
         assert!(c.validate().unwrap_err().to_string().contains("gamma"));
         let mut c = TrainConfig::default();
         c.mppi.noise_std = -1.0;

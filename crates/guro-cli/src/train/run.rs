@@ -297,7 +297,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
         rows.push(csv_row(&record));
         write_atomic(&csv_path, format!("{CSV_HEADER}\n{}\n", rows.join("\n")).as_bytes())?;
         let improved = record.eval.is_some_and(|e| trainer.progress.best_eval_return == Some(e.mean_return));
-        if k % cfg.checkpoint_every == 0 || k == cfg.iterations || improved {
+        if k.is_multiple_of(cfg.checkpoint_every) || k == cfg.iterations || improved {
             let p = checkpoint::save(&dir, &trainer)?;
             checkpoint::prune(&dir, cfg.keep_checkpoints)?;
             if improved {
