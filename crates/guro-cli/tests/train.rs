@@ -229,3 +229,36 @@ fn eval_reports_the_dt_alone_and_names_a_corrupt_checkpoint() {
     let err = failure(&["train", "--resume", tmp.path().to_str().unwrap()]);
     assert!(err.contains("config.toml"), "{err}");
 }
+
+#[test]
+fn ctrl_c_leaves_a_resumable_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let bin = assert_cmd::cargo::cargo_bin("guro");
+    let child = std::process::Command::new(bin)
+        .args(["train", "--task", "flat", "--config", SMOKE, "--iterations", "100000", "--json", "--out"])
+        .arg(&dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait until a few iterations are on disk, then send SIGINT as a terminal's Ctrl-C does
+    let csv = dir.join("metrics.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 3 {
+        assert!(t0.elapsed().as_secs() < 120, "no progress");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = last_json(&out.stdout);
+    assert_eq!(v["interrupted"], true);
+    let done = v["iterations"].as_u64().unwrap();
+    assert!(done >= 2 && Path::new(v["checkpoint"].as_str().unwrap()).is_file(), "{v}");
+    // the log was finished and agrees with metrics.csv
+    assert_eq!(scalars_iterations(&dir.join("train.mcap")), (1..=done).collect::<Vec<_>>());
+    let v = train(&["--resume", dir.to_str().unwrap(), "--iterations", &(done + 1).to_string()]);
+    assert_eq!(v["iterations"].as_u64(), Some(done + 1));
+}

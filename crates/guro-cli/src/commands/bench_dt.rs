@@ -38,6 +38,9 @@ pub struct BenchDtReport {
     pub threads: usize,
     /// Median ms per training iteration for each update rule.
     pub train_iter_ms: serde_json::Value,
+    /// Median ms of the bare Adam step that PyTorch comparisons measure: forward, masked
+    /// Gaussian NLL, backward, Adam update (no reference policy, entropy term or KL report).
+    pub adam_core_ms: f64,
     /// Median ms of a forward pass over the batch (no gradients).
     pub forward_ms: f64,
     /// Median ms per action of the online actor (batch 1, full context).
@@ -88,6 +91,21 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
         let key = serde_json::to_value(kind)?.as_str().unwrap_or("?").to_string();
         train_ms.insert(key, json!(median(&times)));
     }
+    // the bare Adam step (the figure PyTorch users quote)
+    let mut model = cfg.init(&device);
+    let mut adam = burn::optim::AdamConfig::new().init();
+    let mut core = Vec::new();
+    for i in 0..=n {
+        let w = sample_windows(&trajs, batch, context, 0.99, cfg.max_timestep, &mut rng, &device);
+        let t0 = Instant::now();
+        let mask = w.mask.clone().float();
+        let nll = (model.forward(&w).log_prob(w.actions.clone()).neg() * mask.clone()).sum() / mask.sum();
+        let grads = burn::optim::GradientsParams::from_grads(nll.backward(), &model);
+        model = adam.step(1e-4, model, grads);
+        if i > 0 {
+            core.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
     // inference on the plain device
     let model = cfg.init(&plain);
     let mut fwd = Vec::new();
@@ -118,13 +136,22 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
         context,
         threads: rayon::current_num_threads(),
         train_iter_ms: serde_json::Value::Object(train_ms),
+        adam_core_ms: median(&core),
         forward_ms: median(&fwd),
         act_ms: median(&act),
         iterations: n,
     };
     let human = format!(
-        "bench dt | {} params | state {} act {} | batch {} context {}\ntrain iteration (median ms): {}\nforward {:.1} ms  act {:.2} ms",
-        report.params, sd, ad, batch, context, report.train_iter_ms, report.forward_ms, report.act_ms
+        "bench dt | {} params | state {} act {} | batch {} context {}\ntrain iteration (median ms): {}\nbare Adam step (forward + NLL + backward + update) {:.1} ms\nforward {:.1} ms  act {:.2} ms",
+        report.params,
+        sd,
+        ad,
+        batch,
+        context,
+        report.train_iter_ms,
+        report.adam_core_ms,
+        report.forward_ms,
+        report.act_ms
     );
     report::emit(&human, &report, args.json)
 }
