@@ -40,7 +40,10 @@ pub trait PolicyObjective<M: Module> {
     }
 }
 
-/// Trust-region settings (paper values).
+/// Trust-region settings: the paper's values, plus the TRPO-style initial step, which is on by
+/// default because it wins the convergence benchmark (`guro bench optim`, BENCHMARKS.md:
+/// 60 iterations to the target NLL against never within 400 for the fixed η_θ = 1e-4). The
+/// paper's exact rule is `TrustRegionConfig { trpo_initial_step: false, ..Default::default() }`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrustRegionConfig {
     /// δ_KL (paper: 0.01).
@@ -51,7 +54,8 @@ pub struct TrustRegionConfig {
     pub initial_step: f64,
     /// Most step sizes tried per iteration (default 20).
     pub max_backtracks: usize,
-    /// Start from the TRPO step √(2δ_KL / dᵀḠd) instead of η_θ (off by default).
+    /// Start the line search from the TRPO step √(2δ_KL / dᵀḠd) instead of η_θ (default on;
+    /// off = the paper's rule; η_θ is still used when dᵀḠd is 0).
     pub trpo_initial_step: bool,
     /// Clip each coordinate of the direction to ±this value, as in Sophia (off by default).
     pub clip: Option<f64>,
@@ -64,7 +68,7 @@ impl Default for TrustRegionConfig {
             contraction: 0.8,
             initial_step: 1e-4,
             max_backtracks: 20,
-            trpo_initial_step: false,
+            trpo_initial_step: true,
             clip: None,
         }
     }
@@ -154,7 +158,7 @@ pub struct RiemannianTrustRegion {
 }
 
 impl RiemannianTrustRegion {
-    /// With the paper's defaults: δ_H 0.2, η_β 1e-3, α₀ 1, λ 0.99, ε 1e-4, δ_KL 0.01, c 0.8.
+    /// The optimiser of Algorithm 1 with the given dual, metric and trust-region settings.
     #[must_use]
     pub fn new(dual: EntropyDual, metric: MetricConfig, config: TrustRegionConfig) -> Self {
         Self { dual, metric: DiagonalMetric::new(metric), config }

@@ -186,6 +186,7 @@ fn a_rejected_step_leaves_every_parameter_bitwise_unchanged() {
         contraction: 0.99,
         max_backtracks: 3,
         max_kl: 1e-12,
+        trpo_initial_step: false,
         ..Default::default()
     };
     let mut opt = Optimizer::new(
@@ -210,7 +211,7 @@ fn iterations_to(kind: OptimizerKind, target: f64, max: usize) -> (usize, f64, f
     let (s, a) = data(256, 5, &device);
     let mut model = TinyPolicy::new(&device);
     let start = nll(&model, &s, &a);
-    let trust = TrustRegionConfig { initial_step: 1.0, ..Default::default() };
+    let trust = TrustRegionConfig { initial_step: 1.0, trpo_initial_step: false, ..Default::default() };
     let lr = if kind == OptimizerKind::Adam { 1e-2 } else { 5e-2 };
     let mut opt = Optimizer::new(kind, EntropyDual::new(-5.0, 1e-3, -5.0), MetricConfig::default(), trust, lr);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);

@@ -2,8 +2,10 @@
 //!
 //! The default DT (K 20, d 128, 3 blocks, FF 512) with the AlienGo incline observation and
 //! action sizes, batch 64, on synthetic trajectories; one training iteration is everything an
-//! optimiser step costs (forward, loss, backward, update; for Riemannian also the
-//! sampled-action gradient and the KL line search).
+//! optimiser step costs in `guro train` with the default settings (reference policy and
+//! sampled actions, forward, loss, backward, update, KL report; for Riemannian also the
+//! sampled-action gradient and the KL line search), and the bare Adam step for comparison
+//! with PyTorch figures.
 
 use std::time::Instant;
 
@@ -11,7 +13,7 @@ use anyhow::Result;
 use burn::module::Module;
 use burn::tensor::Device;
 use guro_dt::{Actor, DecisionTransformerConfig, ObsNormalizer, Trajectory, sample_windows};
-use guro_optim::{MetricConfig, Optimizer, OptimizerKind, TrustRegionConfig};
+use guro_optim::{Optimizer, OptimizerKind};
 use guro_sim::Task;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
@@ -75,9 +77,9 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
     for kind in [OptimizerKind::Riemannian, OptimizerKind::Adam, OptimizerKind::Sgd] {
         let mut model = cfg.init(&device);
         params = model.num_params();
-        let trust = TrustRegionConfig { trpo_initial_step: true, ..Default::default() };
-        let mut opt =
-            Optimizer::new(kind, crate::train::OptimConfig::default().dual(), MetricConfig::default(), trust, 1e-4);
+        // the settings `guro train` runs with (the paper's rule for Riemannian)
+        let o = crate::train::OptimConfig::default();
+        let mut opt = Optimizer::new(kind, o.dual(), o.metric(), o.trust(), o.lr);
         let mut times = Vec::new();
         for i in 0..=n {
             let w = sample_windows(&trajs, batch, context, 0.99, cfg.max_timestep, &mut rng, &device);

@@ -81,7 +81,8 @@ pub struct BenchOptimReport {
 #[must_use]
 pub fn variants() -> Vec<Variant> {
     let m = MetricConfig::default();
-    let t = TrustRegionConfig::default();
+    // the paper's rule: a fixed re-initialised η_θ
+    let t = TrustRegionConfig { trpo_initial_step: false, ..TrustRegionConfig::default() };
     let r = |name: &str, metric: MetricConfig, trust: TrustRegionConfig| Variant {
         name: name.into(),
         kind: OptimizerKind::Riemannian,
@@ -108,10 +109,13 @@ pub fn variants() -> Vec<Variant> {
 }
 
 /// Synthetic expert trajectories: random states, a = tanh(W s) + N(0, 0.1²), reward −|a|².
+/// The expert W comes from `expert_seed`, the states and noise from `data_seed`, so training
+/// and held-out sets share one expert.
 #[must_use]
-pub fn synthetic_trajectories(n: usize, len: usize, seed: u64) -> Vec<Trajectory> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+pub fn synthetic_trajectories(n: usize, len: usize, expert_seed: u64, data_seed: u64) -> Vec<Trajectory> {
+    let mut rng = ChaCha8Rng::seed_from_u64(expert_seed);
     let w: Vec<f32> = (0..SD * AD).map(|_| rng.random_range(-0.3..0.3)).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(data_seed);
     let normal = rand_distr::Normal::new(0.0f32, 0.1).expect("valid normal");
     (0..n)
         .map(|_| {
@@ -133,9 +137,15 @@ pub fn synthetic_trajectories(n: usize, len: usize, seed: u64) -> Vec<Trajectory
         .collect()
 }
 
+fn mix_seed(seed: u64) -> u64 {
+    crate::train::mix(seed, 0x5EED, 0)
+}
+
 /// Runs one variant for `iterations` iterations.
 fn run_variant(v: &Variant, args: &BenchOptimArgs, cfg: &DecisionTransformerConfig) -> ConvergenceResult {
-    let (train, held) = (synthetic_trajectories(64, 50, args.seed), synthetic_trajectories(16, 50, args.seed + 1));
+    let expert = mix_seed(args.seed);
+    let (train, held) =
+        (synthetic_trajectories(64, 50, expert, args.seed), synthetic_trajectories(16, 50, expert, args.seed + 1));
     let plain = Device::flex();
     plain.seed(args.seed);
     let device = plain.autodiff();

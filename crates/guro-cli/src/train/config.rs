@@ -177,7 +177,8 @@ pub struct OptimConfig {
     pub max_backtracks: usize,
     /// Option: divide Ḡ by 1 − λ^k (off in the paper).
     pub bias_correction: bool,
-    /// Option: start the line search from √(2δ_KL / dᵀḠd) (off in the paper).
+    /// Option: start the line search from √(2δ_KL / dᵀḠd) (default on: it wins the
+    /// convergence benchmark; false = the paper's rule).
     pub trpo_initial_step: bool,
     /// Option: clip each direction coordinate to ±clip; 0 = off (the paper).
     pub clip: f64,
