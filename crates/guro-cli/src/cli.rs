@@ -50,7 +50,7 @@ pub struct TrainArgs {
     /// TOML file overriding any field of the task's configuration.
     #[arg(long, value_name = "FILE.toml")]
     pub task_config: Option<PathBuf>,
-    /// Run folder [default: runs/<task>-<optimizer>-seed<N>-<unix time>].
+    /// Run folder (default: `runs/<task>-<optimizer>-seed<N>-<unix time>`).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Continue the run in DIR from its last checkpoint (its own config, task and seed).

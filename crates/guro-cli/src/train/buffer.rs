@@ -1,7 +1,7 @@
 //! The replay buffer 𝒟 of Algorithm 1: real executed episodes and MPPI predicted trajectories,
 //! bounded by a number of steps, oldest out first. It is saved next to every checkpoint as a
-//! safetensors file (tensors `{i}.states` [T, state_dim], `{i}.actions` [T, act_dim],
-//! `{i}.rewards` [T]; metadata `kinds` and `start_timesteps` as JSON lists), so `--resume`
+//! safetensors file (tensors `{i}.states` `[T, state_dim]`, `{i}.actions` `[T, act_dim]`,
+//! `{i}.rewards` `[T]`; metadata `kinds` and `start_timesteps` as JSON lists), so `--resume`
 //! continues with exactly the data the run had and Python can read it.
 
 use std::collections::HashMap;
