@@ -372,12 +372,12 @@ fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let (Some(it), Some(env), Some(loss), Some(ret)) =
-        (col("iteration"), col("env_steps"), col("loss"), col("eval_return"))
+    let (Some(it), Some(env), Some(loss), Some(ret), Some(mppi)) =
+        (col("iteration"), col("env_steps"), col("loss"), col("eval_return"), col("mppi_return"))
     else {
         bail!("'{}' lacks the expected columns", csv.display());
     };
-    let (mut loss_pts, mut ret_pts) = (Vec::new(), Vec::new());
+    let (mut loss_pts, mut ret_pts, mut mppi_pts) = (Vec::new(), Vec::new(), Vec::new());
     for l in lines {
         let f: Vec<&str> = l.split(',').collect();
         let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
@@ -387,21 +387,24 @@ fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
         if let (Some(e), Some(v)) = (num(env), num(ret)) {
             ret_pts.push((e, v));
         }
+        if let (Some(e), Some(v)) = (num(env), num(mppi)) {
+            mppi_pts.push((e, v));
+        }
     }
-    let draw = |name: &str, title: &str, x: &str, y: &str, pts: Vec<(f64, f64)>| -> Result<()> {
+    let draw = |name: &str, title: &str, x: &str, y: &str, series: &[(&str, Vec<(f64, f64)>)]| -> Result<()> {
         let path = dir.join(name);
         let tmp = dir.join(format!(".{name}.tmp.png"));
-        plots::line_chart(&tmp, title, x, y, &[("", pts)])?;
+        plots::line_chart(&tmp, title, x, y, series)?;
         std::fs::rename(&tmp, &path).with_context(|| format!("cannot write '{}'", path.display()))
     };
-    draw("loss.png", "Training loss", "iteration", "loss L", loss_pts)?;
+    draw("loss.png", "Training loss", "iteration", "loss L", &[("", loss_pts)])?;
     if !ret_pts.is_empty() {
         draw(
             "eval_return.png",
-            "DT acting alone: evaluation return",
+            "Episode return vs environment steps",
             "environment (physics) steps",
-            "mean episode return",
-            ret_pts,
+            "episode return",
+            &[("DT alone (held-out seeds)", ret_pts), ("MPPI behaviour episodes", mppi_pts)],
         )?;
     }
     Ok(())
