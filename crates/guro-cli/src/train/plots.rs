@@ -31,10 +31,11 @@ fn font() -> bool {
     })
 }
 
-/// Draws one line chart of `series` (name, points) into `path`.
+/// Draws one line chart of `series` (name, points) into `path`. Without a system TrueType
+/// font the chart is drawn without any text (title, axis labels, legend).
 ///
 /// # Errors
-/// No usable font on this system, or drawing/encoding errors.
+/// Nothing to plot, or drawing/encoding errors.
 pub fn line_chart(
     path: &Path,
     title: &str,
@@ -42,8 +43,9 @@ pub fn line_chart(
     y_label: &str,
     series: &[(&str, Vec<(f64, f64)>)],
 ) -> Result<()> {
-    if !font() {
-        return Err(anyhow!("no TrueType font found (looked for {})", FONTS.join(", ")));
+    let text = font();
+    if !text {
+        tracing::warn!("no TrueType font found (looked for {}): '{}' has no labels", FONTS.join(", "), path.display());
     }
     let pts: Vec<(f64, f64)> =
         series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
@@ -65,23 +67,27 @@ pub fn line_chart(
     let draw = || -> Result<(), Box<dyn std::error::Error>> {
         let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw()?;
+        let mut builder = ChartBuilder::on(&root);
+        builder.margin(12);
+        if text {
+            builder.caption(title, ("sans-serif", 22)).x_label_area_size(42).y_label_area_size(64);
+        }
+        let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
+        if text {
+            chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw()?;
+        } else {
+            chart.configure_mesh().x_labels(0).y_labels(0).draw()?;
+        }
         for (i, (name, s)) in series.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
             let drawn = chart.draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)).point_size(3))?;
-            if !name.is_empty() {
+            if text && !name.is_empty() {
                 drawn
                     .label(*name)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
             }
         }
-        if series.iter().any(|s| !s.0.is_empty()) {
+        if text && series.iter().any(|s| !s.0.is_empty()) {
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::LowerRight)
