@@ -227,8 +227,19 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
     let mut rows: Vec<String> = Vec::new();
     let csv_path = dir.join("metrics.csv");
     if opts.resume.is_some() {
-        let ckpt = checkpoint::latest(&dir)?;
-        checkpoint::load(&ckpt, &mut trainer)?;
+        match checkpoint::latest(&dir) {
+            Ok(ckpt) => {
+                checkpoint::load(&ckpt, &mut trainer)?;
+                tracing::info!(
+                    "resuming {} from {} (iteration {})",
+                    dir.display(),
+                    ckpt.display(),
+                    trainer.progress.iteration
+                );
+            }
+            // stopped before the first iteration finished: nothing to load, start over
+            Err(_) => tracing::info!("{} has no checkpoint yet; starting it from iteration 0", dir.display()),
+        }
         if let Ok(text) = std::fs::read_to_string(&csv_path) {
             rows = text
                 .lines()
@@ -242,7 +253,6 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
                 .map(str::to_string)
                 .collect();
         }
-        tracing::info!("resuming {} from {} (iteration {})", dir.display(), ckpt.display(), trainer.progress.iteration);
     }
     let log_path = dir.join("train.mcap");
     let meta = RunMeta {
@@ -339,7 +349,10 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
     }
     bar.finish_and_clear();
     super::progress::detach();
-    if interrupted {
+    if interrupted && trainer.progress.iteration == 0 {
+        log.log(0, Level::Warning, "interrupted before the first iteration finished")?;
+        tracing::warn!("interrupted before the first iteration finished; nothing was trained");
+    } else if interrupted {
         log.log(trainer.progress.log_clock_ns, Level::Warning, "interrupted; resume with --resume")?;
         tracing::warn!(
             "interrupted after iteration {}; continue with: guro train --resume {}",
@@ -348,7 +361,9 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
         );
     }
     log.finish()?;
-    if let Err(e) = draw_plots(&dir, &csv_path) {
+    if rows.is_empty() {
+        // nothing to plot yet
+    } else if let Err(e) = draw_plots(&dir, &csv_path) {
         tracing::warn!("no plots: {e:#}");
     }
     Ok(TrainSummary {
