@@ -54,7 +54,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
-            iterations: 200,
+            iterations: 160,
             episodes_per_iteration: 1,
             episode_seconds: 10.0,
             updates_per_iteration: 10,
