@@ -123,6 +123,22 @@ pub fn commit_atomic(tmp: &Path, path: &Path) -> Result<()> {
     std::fs::rename(tmp, path).with_context(|| format!("cannot move '{}' to '{}'", tmp.display(), path.display()))
 }
 
+/// Writes `bytes` to `path` through [`open_atomic`] and [`commit_atomic`]: the target is
+/// either untouched or complete.
+///
+/// # Errors
+/// When the file cannot be written or moved into place; the message names `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let (tmp, mut file) = open_atomic(path)?;
+    let written = file.write_all(bytes).and_then(|()| file.sync_all());
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot write '{}'", path.display()));
+    }
+    commit_atomic(&tmp, path)
+}
+
 impl RunLog {
     /// Creates a log at `path` for a run of `task` and writes the metadata, attachments and the
     /// scene. Fails (naming the path) before anything else when the path cannot be written.
@@ -341,17 +357,28 @@ impl RunLog {
         action: &[f64],
         scratch: &mut Vec<f64>,
     ) -> Result<()> {
+        let episode = world.episodes();
+        self.control_step_numbered(task, world, action, scratch, episode)
+    }
+
+    /// [`RunLog::control_step`] with the `episode` number given by the caller (e.g. episode
+    /// i of an evaluation, each in a fresh world).
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn control_step_numbered(
+        &mut self,
+        task: &dyn Task,
+        world: &mut World,
+        action: &[f64],
+        scratch: &mut Vec<f64>,
+        episode: u64,
+    ) -> Result<()> {
         let t_ns = ns(world.data().time());
         guro_sim::state::capture(world.data(), scratch);
         task.apply_action(world.data_mut(), action);
         let ctrl = world.data().ctrl().to_vec();
-        self.sim_state(
-            t_ns,
-            world.data(),
-            scratch,
-            &ctrl,
-            json!({ "step": world.episode_step(), "episode": world.episodes() }),
-        )
+        self.sim_state(t_ns, world.data(), scratch, &ctrl, json!({ "step": world.episode_step(), "episode": episode }))
     }
 
     /// Logs the end of an episode: the final state (so the last transition replays too), the
@@ -366,10 +393,22 @@ impl RunLog {
         scratch: &mut Vec<f64>,
         extra: Value,
     ) -> Result<()> {
+        let episode = world.episodes().saturating_sub(1);
+        let t_ns = self.final_state(world, scratch, episode)?;
+        self.episode(t_ns, episode, metrics, extra)?;
+        let level = if metrics.fell { Level::Warning } else { Level::Info };
+        self.log(t_ns, level, &format!("episode {episode} ended: {metrics:?}"))
+    }
+
+    /// Logs the final state of episode `episode` on `/sim/state` (marked `final`), so the last
+    /// transition replays too; returns its log time (simulation time, before the offset).
+    ///
+    /// # Errors
+    /// MCAP errors.
+    pub fn final_state(&mut self, world: &World, scratch: &mut Vec<f64>, episode: u64) -> Result<u64> {
         let t_ns = ns(world.data().time());
         guro_sim::state::capture(world.data(), scratch);
         let ctrl = world.data().ctrl().to_vec();
-        let episode = world.episodes().saturating_sub(1);
         self.sim_state(
             t_ns,
             world.data(),
@@ -377,9 +416,7 @@ impl RunLog {
             &ctrl,
             json!({ "step": world.episode_step(), "episode": episode, "final": true }),
         )?;
-        self.episode(t_ns, episode, metrics, extra)?;
-        let level = if metrics.fell { Level::Warning } else { Level::Info };
-        self.log(t_ns, level, &format!("episode {episode} ended: {metrics:?}"))
+        Ok(t_ns)
     }
 
     /// Writes the world → body transforms of `data` on `/tf`.

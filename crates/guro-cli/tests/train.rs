@@ -104,30 +104,22 @@ fn resume_continues_exactly() {
     for opt in ["riemannian", "adam"] {
         let (a, b) = (tmp.path().join(format!("{opt}-straight")), tmp.path().join(format!("{opt}-resumed")));
         let c = cfg.to_str().unwrap();
-        train(&[
-            "--task",
-            "flat",
-            "--config",
-            c,
-            "--optimizer",
-            opt,
-            "--iterations",
-            "4",
-            "--out",
-            a.to_str().unwrap(),
-        ]);
-        train(&[
-            "--task",
-            "flat",
-            "--config",
-            c,
-            "--optimizer",
-            opt,
-            "--iterations",
-            "2",
-            "--out",
-            b.to_str().unwrap(),
-        ]);
+        let fresh = |iterations: &str, out: &Path| {
+            train(&[
+                "--task",
+                "flat",
+                "--config",
+                c,
+                "--optimizer",
+                opt,
+                "--iterations",
+                iterations,
+                "--out",
+                out.to_str().unwrap(),
+            ])
+        };
+        fresh("4", &a);
+        fresh("2", &b);
         let v = train(&["--resume", b.to_str().unwrap(), "--iterations", "4"]);
         assert_eq!(v["iterations"], 4);
         assert_eq!(rows_without_timing(&a), rows_without_timing(&b), "{opt}");

@@ -137,13 +137,9 @@ pub fn synthetic_trajectories(n: usize, len: usize, expert_seed: u64, data_seed:
         .collect()
 }
 
-fn mix_seed(seed: u64) -> u64 {
-    crate::train::mix(seed, 0x5EED, 0)
-}
-
 /// Runs one variant for `iterations` iterations.
 fn run_variant(v: &Variant, args: &BenchOptimArgs, cfg: &DecisionTransformerConfig) -> ConvergenceResult {
-    let expert = mix_seed(args.seed);
+    let expert = crate::train::mix(args.seed, 0x5EED, 0);
     let (train, held) =
         (synthetic_trajectories(64, 50, expert, args.seed), synthetic_trajectories(16, 50, expert, args.seed + 1));
     let plain = Device::flex();

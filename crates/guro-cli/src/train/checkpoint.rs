@@ -75,9 +75,7 @@ pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
         std::fs::remove_dir_all(&done).with_context(|| format!("cannot remove '{}'", done.display()))?;
     }
     std::fs::rename(&tmp, &done).with_context(|| format!("cannot move '{}' into place", tmp.display()))?;
-    let latest_tmp = root.join("LATEST.tmp");
-    std::fs::write(&latest_tmp, &name).with_context(|| format!("cannot write '{}'", latest_tmp.display()))?;
-    std::fs::rename(&latest_tmp, root.join("LATEST")).context("cannot update checkpoints/LATEST")?;
+    crate::mcap_log::write_atomic(&root.join("LATEST"), name.as_bytes())?;
     Ok(done.join("model.ckpt"))
 }
 
@@ -172,8 +170,8 @@ pub fn load(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
         .load_state(state, &trainer.device)
         .map_err(|e| anyhow::anyhow!("'{}': {e}", ckpt.join("optimizer.safetensors").display()))?;
     trainer.model = model;
-    trainer.normalizer =
-        (meta.extra.get("iteration").and_then(serde_json::Value::as_u64).unwrap_or(0) > 0).then_some(meta.normalizer);
+    // checkpoints are written after the first iteration, when the normaliser has been fitted
+    trainer.normalizer = Some(meta.normalizer);
     trainer.buffer = ReplayBuffer::load(&ckpt.join("buffer.safetensors"))?;
     trainer.progress = file.progress;
     trainer.seed = file.seed;

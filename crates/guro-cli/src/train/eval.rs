@@ -8,7 +8,7 @@ use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
 use serde::Serialize;
 use serde_json::json;
 
-use crate::mcap_log::{Level, RunLog, ns};
+use crate::mcap_log::{Level, RunLog};
 
 /// World seeds of the held-out evaluation episodes start here; training rollouts use seeds
 /// below it, so evaluation never replays a start state the DT was trained on.
@@ -111,17 +111,7 @@ pub fn evaluate(
             world.observe(task, &mut obs);
             let action = actor.act(&obs, reward);
             if let Some(l) = logging.as_mut() {
-                let t_ns = ns(world.data().time());
-                guro_sim::state::capture(world.data(), &mut scratch);
-                task.apply_action(world.data_mut(), &action);
-                let ctrl = world.data().ctrl().to_vec();
-                l.log.sim_state(
-                    t_ns,
-                    world.data(),
-                    &scratch,
-                    &ctrl,
-                    json!({ "step": world.episode_step(), "episode": i }),
-                )?;
+                l.log.control_step_numbered(task, &mut world, &action, &mut scratch, i as u64)?;
             }
             let step = world.step_no_reset(task, &action);
             reward = step.reward;
@@ -130,16 +120,7 @@ pub fn evaluate(
             }
         };
         if let Some(l) = logging.as_mut() {
-            let t_ns = ns(world.data().time());
-            guro_sim::state::capture(world.data(), &mut scratch);
-            let ctrl = world.data().ctrl().to_vec();
-            l.log.sim_state(
-                t_ns,
-                world.data(),
-                &scratch,
-                &ctrl,
-                json!({ "step": world.episode_step(), "episode": i, "final": true }),
-            )?;
+            let t_ns = l.log.final_state(&world, &mut scratch, i as u64)?;
             let mut extra = json!({ "controller": "dt", "world_seed": seed, "target_return": target_return });
             if let (serde_json::Value::Object(e), serde_json::Value::Object(x)) = (&mut extra, l.extra.clone()) {
                 e.extend(x);

@@ -28,7 +28,7 @@ use super::algorithm::{IterationRecord, Trainer};
 use super::config::TrainConfig;
 use super::eval::{EvalLog, EvalSummary};
 use super::{checkpoint, plots};
-use crate::mcap_log::{Level, RunLog, RunMeta};
+use crate::mcap_log::{Level, RunLog, RunMeta, write_atomic};
 
 /// What `guro train` was asked to do.
 #[derive(Debug, Clone, Default)]
@@ -129,13 +129,6 @@ fn csv_row(r: &IterationRecord) -> String {
         r.buffer_predictions,
         r.buffer_steps,
     )
-}
-
-/// Writes `text` to `path` through a temporary sibling and a rename.
-fn write_atomic(path: &Path, text: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write '{}'", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write '{}'", path.display()))
 }
 
 /// Creates (or, for a resume, reads) the run folder and everything needed before any work.
