@@ -134,6 +134,28 @@ fn resume_continues_exactly() {
 }
 
 #[test]
+fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("dagger.toml");
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    std::fs::write(&cfg, format!("dagger = 1.0\ndagger_start = 2\n{smoke}")).unwrap();
+    let run = |config: &str, name: &str| {
+        let out = tmp.path().join(name);
+        train(&["--task", "flat", "--config", config, "--out", out.to_str().unwrap()]);
+        rows_without_timing(&out)
+    };
+    let (a, b) = (run(cfg.to_str().unwrap(), "a"), run(cfg.to_str().unwrap(), "b"));
+    assert_eq!(a, b, "same seed, same DAgger run");
+    let plain = run(SMOKE, "plain");
+    // iteration 1 is MPPI alone in both; from iteration 2 the DT drives the rollouts, so the
+    // executed episodes (their return, column mppi_return) differ
+    let column = |rows: &[String], i: usize| rows[i].split(',').nth(11).unwrap().to_string();
+    assert_eq!(a[0], plain[0], "same columns");
+    assert_eq!(column(&a, 1), column(&plain, 1), "iteration 1");
+    assert_ne!(column(&a, 2), column(&plain, 2), "iteration 2: the DT did not act");
+}
+
+#[test]
 fn same_seed_same_run() {
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));

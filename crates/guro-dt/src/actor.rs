@@ -78,6 +78,27 @@ impl Actor {
         self.steps.clear();
     }
 
+    /// Replaces the action of the last step in the context by the one that was really
+    /// executed (when another controller overrode the DT's action, e.g. in DAgger rollouts).
+    ///
+    /// # Example
+    /// ```
+    /// use burn::tensor::Device;
+    /// let cfg = guro_dt::DecisionTransformerConfig::new(3, 2).with_d_model(8).with_n_head(1).with_d_ff(8).with_n_layer(1);
+    /// let device = Device::flex();
+    /// let norm = guro_dt::ObsNormalizer::identity(3);
+    /// let mut actor = guro_dt::Actor::new(cfg.init(&device), norm, &cfg, -10.0, &device);
+    /// actor.act(&[0.0, 0.1, 0.2], 0.0);
+    /// actor.record_action(&[0.5, -0.5]);
+    /// ```
+    pub fn record_action(&mut self, executed: &[f64]) {
+        if let Some(last) = self.steps.back_mut() {
+            for (a, e) in last.1.iter_mut().zip(executed) {
+                *a = *e as f32;
+            }
+        }
+    }
+
     /// The action for `observation`; `reward` is the reward received for the previous action
     /// (ignored on the first step).
     ///

@@ -50,7 +50,9 @@ pub struct MppiConfig {
     /// Physics timestep of the planning model in s (default 0.01: two physics steps per control
     /// step; 0.02 is unstable with the AlienGo servos); `None` = the simulation's own timestep.
     pub planner_dt: Option<f64>,
-    /// Constraint-solver iterations of the planning model (default 4; `None`: the model's own).
+    /// Constraint-solver iterations of the planning model (default 10; `None`: the model's own).
+    /// With 4 the contact forces are unconverged and MPPI optimises the planning model's errors
+    /// (flat: mean reward −0.92 at 4, −0.39 at 10; BENCHMARKS.md).
     pub planner_solver_iterations: Option<usize>,
     /// Seed of the sampling and process noise (default 0).
     pub seed: u64,
@@ -71,7 +73,7 @@ impl Default for MppiConfig {
             process_noise: 0.01,
             process_noise_on_qpos: false,
             planner_dt: Some(0.01),
-            planner_solver_iterations: Some(4),
+            planner_solver_iterations: Some(10),
             seed: 0,
         }
     }

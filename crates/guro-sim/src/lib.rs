@@ -3,7 +3,8 @@
 //! The Unitree AlienGo in MuJoCo 3.17, the paper's locomotion tasks, and batches of worlds
 //! stepped in parallel. Everything a controller needs and nothing about controllers:
 //!
-//! - [`robot`]: the AlienGo MJCF (embedded), joint order, standing pose.
+//! - [`robot`]: the AlienGo MJCF (embedded), joint order, standing pose; [`leg`]: the legs'
+//!   sagittal kinematics.
 //! - [`terrain`]: flat ground, seeded heightfield, stairs, incline — as MJCF and as an exact
 //!   height function.
 //! - [`Task`]: the interface every task implements (scene, reset, action → control, observation,
@@ -32,6 +33,7 @@
 #![warn(missing_docs)]
 
 mod error;
+pub mod leg;
 pub mod locomotion;
 pub mod robot;
 pub mod scene;
@@ -43,7 +45,7 @@ mod worlds;
 
 pub use error::{Result, SimError};
 pub use locomotion::{
-    Command, CostTerms, CostWeights, GaitConfig, LocomotionConfig, LocomotionTask, PROPRIO_DIM, ResetConfig,
+    Command, CostTerms, CostWeights, GaitConfig, GaitPrior, LocomotionConfig, LocomotionTask, PROPRIO_DIM, ResetConfig,
     SCAN_POINTS, TASK_NAMES, TerminationConfig, make_task,
 };
 pub use task::{Data, EpisodeMetrics, SimRng, Task, new_data};

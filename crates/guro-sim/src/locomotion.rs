@@ -18,17 +18,25 @@
 //!
 //! # Stage cost ℓ (reward r = −ℓ)
 //!
-//! ℓ = w_vx (v_x − v_x*)² + w_vy (v_y − v_y*)² + w_yaw (ω_z − ω_z*)²
+//! ℓ = w_vx (v_x − v_x*)² + w_vy (v_y − v_y*)² + w_yaw (ω_z − ω_z*)² + w_ψ · 2(1 − cos ψ)
 //!   + w_h (h − h*)² + w_up (g_x² + g_y²) + w_q ‖q − q_home‖²
 //!   + w_τ Σ (τ_i / τ_max,i)² + w_Δa ‖a_t − a_{t−1}‖² + w_slip Σ_stance feet ‖v_f,xy‖²
 //!   + w_bal ‖c_xy + v_xy √(h/g) − mean foot_xy‖²
 //!   + w_gait Σ_feet (z_f − z_f*(t))²
 //!   + w_fall · 1\[terminated\]
 //!
-//! with body-frame velocities v, ω; h the trunk height over the terrain under it; g the
-//! projected gravity; z_f the clearance of each foot over the terrain and z_f* a trot
-//! pattern (feet FR+RL and FL+RR alternate; each foot rises by `gait.amplitude` in a half-sine
-//! during the swing part of each cycle). Weights are in [`CostWeights`].
+//! with body-frame velocities v, ω; ψ the trunk's heading (yaw) away from the task direction
+//! (+x: up the slope, towards the stairs); h the trunk height over the terrain under it; g the
+//! projected gravity; z_f the clearance of each foot over the terrain and z_f* a periodic
+//! pattern ([`GaitConfig`]; default a trot: feet FR+RL and FL+RR alternate, each foot rises by
+//! `gait.amplitude` in a half-sine during the swing part of each cycle). Weights are in
+//! [`CostWeights`].
+//!
+//! # Feedforward gait
+//!
+//! [`Task::prior_action`] is the stepping pattern a planner adds its corrections to
+//! ([`GaitPrior`]; default the Cartesian trot of [`LocomotionTask::trot_feet`], on the same
+//! clock and phases as z_f*). It is not part of the observation or the reward.
 
 use std::sync::Arc;
 
@@ -37,6 +45,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
+use crate::leg;
 use crate::robot::{HOME_HEIGHT, HOME_POSE, NUM_JOINTS, RobotIndex};
 use crate::scene::{self, RobotSource};
 use crate::task::{Data, SimRng, Task};
@@ -82,6 +91,10 @@ pub struct CostWeights {
     pub lateral_velocity: f64,
     /// w_yaw, yaw-rate tracking. Default 0.5.
     pub yaw_rate: f64,
+    /// w_ψ, heading: 2(1 − cos ψ) ≈ ψ² for the trunk's yaw ψ away from the task direction
+    /// (without it a planner may turn round and walk *down* the incline at the commanded
+    /// body-frame speed). Default 2.
+    pub heading: f64,
     /// w_h, trunk height over terrain. Default 20.
     pub height: f64,
     /// h*, target trunk height over terrain (m). Default 0.40.
@@ -114,6 +127,7 @@ impl Default for CostWeights {
             forward_velocity: 5.0,
             lateral_velocity: 1.0,
             yaw_rate: 0.5,
+            heading: 2.0,
             height: 20.0,
             target_height: 0.40,
             upright: 5.0,
@@ -134,21 +148,62 @@ impl Default for CostWeights {
 pub struct GaitConfig {
     /// Cycles per second. Default 2.0.
     pub frequency: f64,
-    /// Fraction of a cycle a foot is on the ground (MJPC's duty ratio). Default 0.45.
+    /// Fraction of a cycle a foot is on the ground (MJPC's duty ratio). Default 0.75: each
+    /// diagonal pair is down three quarters of the cycle, so all four feet are down half the time
+    /// (MJPC's 0.45 has flight phases, which the open-loop trot prior cannot stabilise).
     pub duty: f64,
+    /// Phase offset of each foot in the cycle, [`crate::robot::LEGS`] order (FR, FL, RR, RL).
+    /// Default `[0, 0.5, 0.5, 0]`: a trot (diagonal pairs); `[0.75, 0.25, 0.5, 0]` is a walk
+    /// (RL, FL, RR, FR, one foot at a time).
+    pub offsets: [f64; 4],
     /// Swing foot clearance at mid-swing (m). Default 0.03.
     pub amplitude: f64,
-    /// Feedforward stepping pattern ([`Task::prior_action`]): calf flexion at mid-swing, in
-    /// action units (× action_scale rad). Default 0 (no prior).
+    /// Feedforward stepping pattern ([`Task::prior_action`]) that MPPI plans corrections to.
+    /// Default `trot`: with it MPPI walks faster and steadier on every task (BENCHMARKS.md).
+    pub prior: GaitPrior,
+    /// `joint` prior: calf flexion at mid-swing, in action units (× action_scale rad). Default 0.6.
     pub prior_calf: f64,
-    /// Feedforward stepping pattern: thigh flexion at mid-swing, in action units. Default 0.
+    /// `joint` prior: thigh flexion at mid-swing, in action units. Default 0.3.
     pub prior_thigh: f64,
+    /// `trot` prior: foot lift at mid-swing in the hip frame (m). Default 0.06 (the servos lag,
+    /// so the real clearance is about half).
+    pub prior_swing_height: f64,
+    /// `trot` prior: fraction of the swing spent rising to full height (and, mirrored,
+    /// descending): the lift is `prior_swing_height · min(1, sin(πs) / sin(π·rise))` over the
+    /// swing phase s ∈ [0, 1]. Default 0.5 (a plain half-sine); smaller values give a flat-topped
+    /// swing that clears a step before moving over it.
+    pub prior_swing_rise: f64,
 }
 
 impl Default for GaitConfig {
     fn default() -> Self {
-        Self { frequency: 2.0, duty: 0.45, amplitude: 0.03, prior_calf: 0.0, prior_thigh: 0.0 }
+        Self {
+            frequency: 2.0,
+            duty: 0.75,
+            offsets: [0.0, 0.5, 0.5, 0.0],
+            amplitude: 0.03,
+            prior: GaitPrior::Trot,
+            prior_calf: 0.6,
+            prior_thigh: 0.3,
+            prior_swing_height: 0.06,
+            prior_swing_rise: 0.5,
+        }
     }
+}
+
+/// The feedforward stepping pattern of [`GaitConfig::prior`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GaitPrior {
+    /// No feedforward: MPPI plans the joint targets from zero (the standing pose).
+    None,
+    /// Joint space: each swing leg flexes thigh and calf by `prior_thigh`, `prior_calf` ×
+    /// the swing profile.
+    Joint,
+    /// Cartesian trot: in each hip's sagittal plane the stance foot sweeps backwards by one
+    /// stride (command v_x × stance time) while the swing foot returns on a raised arc; joint
+    /// targets by two-link inverse kinematics.
+    Trot,
 }
 
 /// Failure conditions.
@@ -284,6 +339,11 @@ impl LocomotionConfig {
                 command: Command { vx: 0.4, ..Default::default() },
                 success_distance: 2.0,
                 height_scan: true,
+                // On μ 0.3 every stepping pattern slides (the margin over tan 15° is 12 %):
+                // no trot prior, and a stance-foot slip penalty that makes MPPI hold its ground
+                // instead of pushing its feet into a slide (BENCHMARKS.md).
+                cost: CostWeights { foot_slip: 5.0, ..base.cost },
+                gait: GaitConfig { prior: GaitPrior::None, ..base.gait },
                 ..base
             },
             other => return Err(SimError::UnknownTask { name: other.to_string() }),
@@ -321,6 +381,7 @@ impl LocomotionConfig {
             ("cost.forward_velocity", c.forward_velocity),
             ("cost.lateral_velocity", c.lateral_velocity),
             ("cost.yaw_rate", c.yaw_rate),
+            ("cost.heading", c.heading),
             ("cost.height", c.height),
             ("cost.target_height", c.target_height),
             ("cost.upright", c.upright),
@@ -334,6 +395,7 @@ impl LocomotionConfig {
             ("gait.amplitude", self.gait.amplitude),
             ("gait.prior_calf", self.gait.prior_calf),
             ("gait.prior_thigh", self.gait.prior_thigh),
+            ("gait.prior_swing_height", self.gait.prior_swing_height),
             ("reset.joint_noise", self.reset.joint_noise),
             ("reset.joint_vel_noise", self.reset.joint_vel_noise),
             ("reset.yaw_noise", self.reset.yaw_noise),
@@ -342,6 +404,9 @@ impl LocomotionConfig {
             nonneg(k, v)?;
         }
         pos("gait.frequency", self.gait.frequency)?;
+        if !(self.gait.prior_swing_rise > 0.0 && self.gait.prior_swing_rise <= 0.5) {
+            return Err(bad("gait.prior_swing_rise", "a fraction in (0, 0.5]"));
+        }
         if !(self.gait.duty > 0.0 && self.gait.duty < 1.0) {
             return Err(bad("gait.duty", "a fraction in (0, 1)"));
         }
@@ -361,6 +426,8 @@ pub struct CostTerms {
     pub lateral_velocity: f64,
     /// (ω_z − ω_z*)².
     pub yaw_rate: f64,
+    /// 2(1 − cos ψ), ψ the heading error.
+    pub heading: f64,
     /// (h − h*)².
     pub height: f64,
     /// g_x² + g_y².
@@ -388,6 +455,7 @@ impl CostTerms {
         w.forward_velocity * self.forward_velocity
             + w.lateral_velocity * self.lateral_velocity
             + w.yaw_rate * self.yaw_rate
+            + w.heading * self.heading
             + w.height * self.height
             + w.upright * self.upright
             + w.posture * self.posture
@@ -514,15 +582,46 @@ impl LocomotionTask {
     /// swing part s ∈ [0, 1] of the cycle (trot: FR+RL, then FL+RR).
     #[must_use]
     pub fn swing_profile(&self, t: f64) -> [f64; 4] {
-        const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 0.0];
         let g = &self.config.gait;
         let mut out = [0.0; 4];
-        for (k, off) in OFFSET.iter().enumerate() {
+        for (k, off) in g.offsets.iter().enumerate() {
             let phase = (t * g.frequency + off).rem_euclid(1.0);
             if phase >= g.duty {
                 let s = (phase - g.duty) / (1.0 - g.duty);
                 out[k] = (std::f64::consts::PI * s).sin();
             }
+        }
+        out
+    }
+
+    /// Foot targets (x, z) of the `trot` prior in each thigh-joint frame at time `t` (m),
+    /// [`crate::robot::LEGS`] order: around the standing pose's foot position (moved under the
+    /// hip along gravity on a slope), the stance foot moves back linearly over one stride
+    /// L = v_x* · duty / frequency and the swing foot returns on a smooth arc
+    /// `prior_swing_height` high. The pattern is blind: it ignores the terrain's relief
+    /// (MPPI's corrections handle it).
+    #[must_use]
+    pub fn trot_feet(&self, t: f64) -> [(f64, f64); 4] {
+        use std::f64::consts::PI;
+        let g = &self.config.gait;
+        let stride = self.config.command.vx * g.duty / g.frequency;
+        // On a slope (trunk parallel to it) the neutral feet sit under the hips along gravity,
+        // so that the legs push vertically: back by the leg length × tan(slope).
+        let f = self.terrain.forward();
+        let tan_slope = f[2] / f[0].hypot(f[1]);
+        let mut out = [(0.0, 0.0); 4];
+        for (k, off) in g.offsets.iter().enumerate() {
+            let (x0, z0) = leg::foot_position(HOME_POSE[3 * k + 1], HOME_POSE[3 * k + 2]);
+            let x0 = x0 + z0 * tan_slope;
+            let phase = (t * g.frequency + off).rem_euclid(1.0);
+            out[k] = if phase < g.duty {
+                (x0 + stride * (0.5 - phase / g.duty), z0)
+            } else {
+                let s = (phase - g.duty) / (1.0 - g.duty);
+                let blend = 0.5 * (1.0 - (PI * s).cos());
+                let lift = ((PI * s).sin() / (PI * g.prior_swing_rise).sin()).min(1.0);
+                (x0 + stride * (blend - 0.5), z0 + g.prior_swing_height * lift)
+            };
         }
         out
     }
@@ -623,6 +722,12 @@ impl LocomotionTask {
             forward_velocity: (b.vel.x - cmd.vx).powi(2),
             lateral_velocity: (b.vel.y - cmd.vy).powi(2),
             yaw_rate: (b.ang.z - cmd.yaw_rate).powi(2),
+            heading: {
+                // cos ψ from the trunk's x axis projected on the ground plane
+                let x = b.rot * Vector3::x();
+                let n = x.x.hypot(x.y);
+                if n > 1e-9 { 2.0 * (1.0 - x.x / n) } else { 0.0 }
+            },
             height: (height - self.config.cost.target_height).powi(2),
             upright: b.gravity.x.powi(2) + b.gravity.y.powi(2),
             posture,
@@ -752,11 +857,24 @@ impl Task for LocomotionTask {
 
     fn prior_action(&self, time: f64, out: &mut [f64]) {
         let g = &self.config.gait;
-        let swing = self.swing_profile(time);
-        for (leg, s) in swing.iter().enumerate() {
-            out[3 * leg] = 0.0;
-            out[3 * leg + 1] = g.prior_thigh * s;
-            out[3 * leg + 2] = -g.prior_calf * s;
+        match g.prior {
+            GaitPrior::None => out.iter_mut().for_each(|a| *a = 0.0),
+            GaitPrior::Joint => {
+                for (leg, s) in self.swing_profile(time).iter().enumerate() {
+                    out[3 * leg] = 0.0;
+                    out[3 * leg + 1] = g.prior_thigh * s;
+                    out[3 * leg + 2] = -g.prior_calf * s;
+                }
+            }
+            GaitPrior::Trot => {
+                let scale = self.config.action_scale;
+                for (leg, (x, z)) in self.trot_feet(time).iter().enumerate() {
+                    let (thigh, calf) = leg::joint_angles(*x, *z);
+                    out[3 * leg] = 0.0;
+                    out[3 * leg + 1] = (thigh - HOME_POSE[3 * leg + 1]) / scale;
+                    out[3 * leg + 2] = (calf - HOME_POSE[3 * leg + 2]) / scale;
+                }
+            }
         }
     }
 

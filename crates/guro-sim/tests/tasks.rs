@@ -185,3 +185,50 @@ fn a_task_is_usable_through_the_trait_object() {
     assert!((task.ctrl_dt() - 0.02).abs() < 1e-15);
     assert!(task.success(3.5, false) && !task.success(3.5, true) && !task.success(3.0, false));
 }
+
+#[test]
+fn trot_prior_alone_walks_forward_on_flat_ground() {
+    // The feedforward MPPI plans corrections to is itself a gait: applied open loop it must
+    // carry the robot forward without a fall.
+    let task = make_task("flat", 0).unwrap();
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let mut a = [0.0; 12];
+    for _ in 0..250 {
+        task.prior_action(w.data().time(), &mut a);
+        assert!(a.iter().all(|x| x.abs() <= 1.0), "prior leaves the action box: {a:?}");
+        let out = w.step_no_reset(task.as_ref(), &a);
+        assert!(!out.done || out.truncated, "fell at t = {}", w.data().time());
+    }
+    let progress = task.progress(w.data());
+    assert!(progress > 1.0, "open-loop trot made {progress} m in 5 s");
+}
+
+#[test]
+fn trot_prior_without_speed_or_lift_is_the_standing_pose() {
+    let mut cfg = LocomotionConfig::preset("flat", 0).unwrap();
+    cfg.command.vx = 0.0;
+    cfg.gait.prior_swing_height = 0.0;
+    let task = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap();
+    let mut a = [1.0; 12];
+    for t in [0.0, 0.13, 0.37] {
+        task.prior_action(t, &mut a);
+        assert!(a.iter().all(|x| x.abs() < 1e-9), "t {t}: {a:?}");
+    }
+}
+
+#[test]
+fn heading_cost_is_zero_facing_the_task_direction_and_largest_turned_round() {
+    let task = make_task("incline", 0).unwrap();
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let facing = task.cost_terms(w.data(), &STAND, &STAND).heading;
+    // the reset yaw noise is at most 0.05 rad: 2(1 − cos 0.05) ≈ 0.0025
+    assert!(facing < 0.003, "facing up the slope: {facing}");
+    // turn the trunk round the world z axis by π: q ← (0, 0, 0, 1) ⊗ q
+    let q = w.data().qpos();
+    let (qw, qx, qy, qz) = (q[3], q[4], q[5], q[6]);
+    let turned = [-qz, -qy, qx, qw];
+    w.data_mut().qpos_mut()[3..7].copy_from_slice(&turned);
+    w.data_mut().forward();
+    let round = task.cost_terms(w.data(), &STAND, &STAND).heading;
+    assert!((round - 4.0).abs() < 0.01, "turned round: {round}");
+}

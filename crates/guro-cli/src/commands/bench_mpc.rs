@@ -40,7 +40,8 @@ pub struct BenchMpcReport {
     pub realtime_factor: f64,
     /// Planning-model physics steps per second of rollout time (sample rollouts + prediction).
     pub rollout_steps_per_sec: f64,
-    /// A bare `step()` loop on the planning model, same threads, same run.
+    /// Bare `step()` on the planning model replaying the last plan's actions, same threads,
+    /// same run.
     pub raw_steps_per_sec: f64,
     /// rollout / raw.
     pub rollout_efficiency: f64,
@@ -83,21 +84,35 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
                 mppi.reset();
             }
         }
-        // bare step() on the planning model from the same final state, same total work per thread
+        // Bare MuJoCo on the same motion: replay the last plan's actions on the planning model
+        // from the same start state (set state, set controls, step(); no noise, no costs), the
+        // same total work per thread. Stepping a robot that merely stands would flatter the
+        // baseline: resting contacts converge in one solver iteration, walking ones do not.
         let mut datas: Vec<Data> = (0..threads).map(|_| new_data(mppi.model())).collect();
         let mut s = Vec::new();
         guro_sim::state::capture(world.data(), &mut s);
-        for d in &mut datas {
-            guro_sim::state::restore(d, &s)?;
-        }
-        let per = (steps as usize / threads).max(1);
+        let plan = mppi.plan(world.data(), world.last_action())?;
+        let (actions, act_dim, substeps) = (plan.actions.clone(), task.act_dim(), mppi.substeps());
+        let horizon = actions.len() / act_dim;
+        let rollouts = (steps as usize / threads / (horizon * substeps)).max(1);
         let t0 = Instant::now();
-        datas.par_iter_mut().for_each(|d| {
-            for _ in 0..per {
-                d.step();
-            }
-        });
-        let raw = (per * threads) as f64 / t0.elapsed().as_secs_f64();
+        let restored: Result<Vec<()>, _> = datas
+            .par_iter_mut()
+            .map(|d| -> Result<(), guro_sim::SimError> {
+                for _ in 0..rollouts {
+                    guro_sim::state::restore(d, &s)?;
+                    for a in actions.chunks(act_dim) {
+                        task.apply_action(d, a);
+                        for _ in 0..substeps {
+                            d.step();
+                        }
+                    }
+                }
+                Ok(())
+            })
+            .collect();
+        restored?;
+        let raw = (rollouts * horizon * substeps * threads) as f64 / t0.elapsed().as_secs_f64();
         let rollout = steps as f64 / secs;
         let med = median(&ms);
         Ok(BenchMpcReport {

@@ -28,12 +28,12 @@ use anyhow::Result;
 use burn::module::Module;
 use burn::tensor::Device;
 use guro_dt::{
-    DecisionTransformer, DecisionTransformerConfig, ObsNormalizer, Trajectory, returns_to_go, sample_windows,
+    Actor, DecisionTransformer, DecisionTransformerConfig, ObsNormalizer, Trajectory, returns_to_go, sample_windows,
 };
 use guro_mpc::Mppi;
 use guro_optim::{Optimizer, StepReport};
 use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -213,7 +213,7 @@ impl Trainer {
         let mut rollouts = Vec::with_capacity(cfg.episodes_per_iteration);
         for e in 0..cfg.episodes_per_iteration {
             let episode_seed = mix(self.seed, (k * cfg.episodes_per_iteration + e) as u64, 1) % EVAL_SEED_BASE;
-            match self.rollout_mppi(episode_seed, stop)? {
+            match self.rollout_mppi(k, episode_seed, stop)? {
                 Some(r) => rollouts.push(r),
                 None => return Ok(None),
             }
@@ -252,7 +252,10 @@ impl Trainer {
 
     /// Line 5 for one episode: MPPI drives the real simulation; every control step's predicted
     /// trajectory is kept (every `prediction_every`-th), with the executed episode.
-    fn rollout_mppi(&self, episode_seed: u64, stop: &AtomicBool) -> Result<Option<Rollout>> {
+    ///
+    /// With `dagger` > 0 (from iteration `dagger_start`, not in the paper) the DT's own action
+    /// is executed instead at that fraction of the steps; the stored actions are MPPI's either way.
+    fn rollout_mppi(&self, k: usize, episode_seed: u64, stop: &AtomicBool) -> Result<Option<Rollout>> {
         let task = &self.task;
         let (od, ad) = (task.obs_dim(), task.act_dim());
         let mut mppi_cfg = self.config.mppi.clone();
@@ -265,6 +268,21 @@ impl Trainer {
         let mut predictions = Vec::new();
         let mut obs = vec![0.0; od];
         let (mut sim_s, mut plan_s, mut planner_steps) = (0.0, 0.0, 0);
+        let mut actor = match &self.normalizer {
+            Some(n) if self.config.dagger > 0.0 && k >= self.config.dagger_start => Some(
+                Actor::new(
+                    self.model.valid(),
+                    n.clone(),
+                    &self.dt_config,
+                    self.target_return() as f32,
+                    &self.device.clone().inner(),
+                )
+                .with_discount(self.config.gamma as f32),
+            ),
+            _ => None,
+        };
+        let mut coin = ChaCha8Rng::seed_from_u64(mix(episode_seed, k as u64, 3));
+        let mut reward = 0.0;
         let metrics = loop {
             if stop.load(Ordering::Relaxed) {
                 return Ok(None);
@@ -283,13 +301,29 @@ impl Trainer {
                     start_timestep: step,
                 });
             }
-            let action = plan.action.clone();
-            let t1 = Instant::now();
+            let label = plan.action.clone();
             world.observe(task.as_ref(), &mut obs);
-            let out = world.step_no_reset(task.as_ref(), &action);
+            // the behaviour policy's time includes the DT's when it takes part
+            let t0 = Instant::now();
+            let executed = match actor.as_mut() {
+                Some(actor) => {
+                    let own = actor.act(&obs, reward);
+                    if coin.random::<f64>() < self.config.dagger {
+                        own
+                    } else {
+                        actor.record_action(&label);
+                        label.clone()
+                    }
+                }
+                None => label.clone(),
+            };
+            plan_s += t0.elapsed().as_secs_f64();
+            let t1 = Instant::now();
+            let out = world.step_no_reset(task.as_ref(), &executed);
             sim_s += t1.elapsed().as_secs_f64();
+            reward = out.reward;
             episode.states.extend(obs.iter().map(|&v| v as f32));
-            episode.actions.extend(action.iter().map(|&v| v as f32));
+            episode.actions.extend(label.iter().map(|&v| v as f32));
             episode.rewards.push(out.reward as f32);
             if let Some(m) = out.finished {
                 break m;

@@ -41,6 +41,13 @@ pub struct TrainConfig {
     pub keep_checkpoints: usize,
     /// Evaluation episodes of each evaluation written to the run's MCAP log.
     pub log_eval_episodes: usize,
+    /// DAgger-style rollouts (not in the paper; 0 = Algorithm 1 as written): the probability
+    /// that, at a control step of a rollout, the DT's own action is executed instead of
+    /// MPPI's. MPPI still plans at every state, and the buffer always stores MPPI's actions
+    /// and predictions as the labels, so the DT is taught on the states its own actions lead to.
+    pub dagger: f64,
+    /// First iteration whose rollouts use `dagger` (the DT needs some training first).
+    pub dagger_start: usize,
     /// The replay buffer.
     pub buffer: BufferConfig,
     /// The Decision Transformer (state and action sizes come from the task).
@@ -67,6 +74,8 @@ impl Default for TrainConfig {
             checkpoint_every: 5,
             keep_checkpoints: 3,
             log_eval_episodes: 1,
+            dagger: 0.0,
+            dagger_start: 5,
             buffer: BufferConfig::default(),
             dt: DtConfig::default(),
             optim: OptimConfig::default(),
@@ -313,6 +322,14 @@ impl TrainConfig {
         pos("eval_target_scale", self.eval_target_scale)?;
         count("checkpoint_every", self.checkpoint_every)?;
         count("keep_checkpoints", self.keep_checkpoints)?;
+        if !(self.dagger.is_finite() && (0.0..=1.0).contains(&self.dagger)) {
+            return Err(ConfigError {
+                key: "dagger".into(),
+                value: self.dagger.to_string(),
+                expected: "a probability in [0, 1]",
+            });
+        }
+        count("dagger_start", self.dagger_start)?;
         count("buffer.capacity_steps", self.buffer.capacity_steps)?;
         count("buffer.prediction_every", self.buffer.prediction_every)?;
         if !self.buffer.store_episodes && !self.buffer.store_predictions {
