@@ -264,6 +264,14 @@ impl Mppi {
         &self.weights
     }
 
+    /// The action sequences the last iteration rolled out, `samples × horizon × act_dim`
+    /// (prior + residual; sample 0 is the nominal), e.g. to replay them elsewhere.
+    #[must_use]
+    pub fn sample_actions(&self) -> Vec<f64> {
+        let n = self.prior.len();
+        self.samples.chunks(n).flat_map(|seq| seq.iter().zip(&self.prior).map(|(r, p)| r + p)).collect()
+    }
+
     /// The total costs S_k of the last iteration's samples.
     #[must_use]
     pub fn sample_costs(&self) -> &[f64] {

@@ -3,7 +3,7 @@
 //! One struct, [`LocomotionTask`], plays all four: they differ only in data
 //! ([`LocomotionConfig`]: terrain, command, success distance, cost weights).
 //!
-//! # Observation layout (stable; `obs_dim` = 48, or 69 with the height scan)
+//! # Observation layout (stable; `obs_dim` = 50, or 71 with the height scan)
 //!
 //! | index | content | unit |
 //! |---|---|---|
@@ -14,7 +14,8 @@
 //! | 12..24 | q − q_home, action order | rad |
 //! | 24..36 | q̇, action order | rad/s |
 //! | 36..48 | last action | 1 |
-//! | 48..69 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1 | m |
+//! | 48..50 | gait clock: sin and cos of 2π · (t · `gait.frequency`) — the phase of the gait the cost and the feedforward follow | 1 |
+//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1 | m |
 //!
 //! # Stage cost ℓ (reward r = −ℓ)
 //!
@@ -61,7 +62,7 @@ const SCAN_Y: [f64; 3] = [-0.15, 0.0, 0.15];
 /// Number of height-scan values.
 pub const SCAN_POINTS: usize = SCAN_X.len() * SCAN_Y.len();
 /// Observation size without the height scan.
-pub const PROPRIO_DIM: usize = 48;
+pub const PROPRIO_DIM: usize = 50;
 
 /// Velocity command (body frame).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -153,8 +154,8 @@ pub struct GaitConfig {
     /// (MJPC's 0.45 has flight phases, which the open-loop trot prior cannot stabilise).
     pub duty: f64,
     /// Phase offset of each foot in the cycle, [`crate::robot::LEGS`] order (FR, FL, RR, RL).
-    /// Default `[0, 0.5, 0.5, 0]`: a trot (diagonal pairs); `[0.75, 0.25, 0.5, 0]` is a walk
-    /// (RL, FL, RR, FR, one foot at a time).
+    /// Default `[0, 0.5, 0.5, 0]`: a trot (diagonal pairs); with a duty above 0.75,
+    /// `[0.75, 0.25, 0.5, 0]` lifts one foot at a time (FR, RR, FL, RL).
     pub offsets: [f64; 4],
     /// Swing foot clearance at mid-swing (m). Default 0.03.
     pub amplitude: f64,
@@ -511,7 +512,7 @@ impl LocomotionTask {
     /// ```
     /// use guro_sim::{LocomotionConfig, LocomotionTask, Task, scene::RobotSource};
     /// let task = LocomotionTask::new(LocomotionConfig::preset("stairs", 0).unwrap(), &RobotSource::Embedded).unwrap();
-    /// assert_eq!(task.obs_dim(), 69);
+    /// assert_eq!(task.obs_dim(), 71);
     /// ```
     pub fn new(config: LocomotionConfig, robot: &RobotSource) -> Result<Self> {
         let substeps = config.validate()?;
@@ -836,6 +837,11 @@ impl Task for LocomotionTask {
             out[24 + i] = v[self.idx.joint_dof[i]];
             out[36 + i] = last_action.get(i).copied().unwrap_or(0.0);
         }
+        // the gait clock: the feedforward and the gait term are functions of time, so a policy
+        // that imitates MPPI needs the phase
+        let (s, c) = (std::f64::consts::TAU * data.time() * self.config.gait.frequency).sin_cos();
+        out[48] = s;
+        out[49] = c;
         if self.config.height_scan {
             let (_, _, yaw) = b.rot.euler_angles();
             let (s, c) = yaw.sin_cos();

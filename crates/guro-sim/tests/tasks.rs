@@ -53,7 +53,7 @@ fn every_task_builds_and_runs_two_seconds() {
             assert!(!out.done, "{name}: standing robot ended its episode at {}", w.data().time());
             assert!(obs.iter().all(|v| v.is_finite()), "{name}: non-finite observation");
         }
-        let expected = if name == "flat" { 48 } else { 69 };
+        let expected = if name == "flat" { 50 } else { 71 };
         assert_eq!(task.obs_dim(), expected, "{name}");
     }
 }
@@ -231,4 +231,20 @@ fn heading_cost_is_zero_facing_the_task_direction_and_largest_turned_round() {
     w.data_mut().forward();
     let round = task.cost_terms(w.data(), &STAND, &STAND).heading;
     assert!((round - 4.0).abs() < 0.01, "turned round: {round}");
+}
+
+#[test]
+fn observation_carries_the_gait_clock() {
+    let task = make_task("stairs", 0).unwrap();
+    let f = task.config().gait.frequency;
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let mut obs = vec![0.0; task.obs_dim()];
+    for _ in 0..7 {
+        w.step(task.as_ref(), &STAND, &mut obs);
+    }
+    w.observe(task.as_ref(), &mut obs);
+    let phase = std::f64::consts::TAU * w.data().time() * f;
+    assert!((obs[48] - phase.sin()).abs() < 1e-12 && (obs[49] - phase.cos()).abs() < 1e-12, "{:?}", &obs[48..50]);
+    // the height scan follows it
+    assert!(obs[50..].iter().all(|h| h.abs() <= 1.0));
 }

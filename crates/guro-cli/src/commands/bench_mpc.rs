@@ -40,8 +40,8 @@ pub struct BenchMpcReport {
     pub realtime_factor: f64,
     /// Planning-model physics steps per second of rollout time (sample rollouts + prediction).
     pub rollout_steps_per_sec: f64,
-    /// Bare `step()` on the planning model replaying the last plan's actions, same threads,
-    /// same run.
+    /// Bare `step()` on the planning model replaying the last plan's sample sequences, same
+    /// threads, same run.
     pub raw_steps_per_sec: f64,
     /// rollout / raw.
     pub rollout_efficiency: f64,
@@ -84,24 +84,27 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
                 mppi.reset();
             }
         }
-        // Bare MuJoCo on the same motion: replay the last plan's actions on the planning model
-        // from the same start state (set state, set controls, step(); no noise, no costs), the
-        // same total work per thread. Stepping a robot that merely stands would flatter the
-        // baseline: resting contacts converge in one solver iteration, walking ones do not.
+        // Bare MuJoCo on the same motion: replay the last plan's sample sequences on the
+        // planning model from the same start state (set state, set controls, step(); no noise,
+        // no costs), the same total work per thread. Stepping a robot that merely stands would
+        // flatter the baseline: resting contacts converge in one solver iteration, walking
+        // ones do not.
         let mut datas: Vec<Data> = (0..threads).map(|_| new_data(mppi.model())).collect();
         let mut s = Vec::new();
         guro_sim::state::capture(world.data(), &mut s);
-        let plan = mppi.plan(world.data(), world.last_action())?;
-        let (actions, act_dim, substeps) = (plan.actions.clone(), task.act_dim(), mppi.substeps());
-        let horizon = actions.len() / act_dim;
+        mppi.plan(world.data(), world.last_action())?;
+        let (sequences, act_dim, substeps) = (mppi.sample_actions(), task.act_dim(), mppi.substeps());
+        let (horizon, samples) = (cfg.horizon, cfg.samples);
         let rollouts = (steps as usize / threads / (horizon * substeps)).max(1);
         let t0 = Instant::now();
         let restored: Result<Vec<()>, _> = datas
             .par_iter_mut()
-            .map(|d| -> Result<(), guro_sim::SimError> {
-                for _ in 0..rollouts {
+            .enumerate()
+            .map(|(i, d)| -> Result<(), guro_sim::SimError> {
+                for r in 0..rollouts {
                     guro_sim::state::restore(d, &s)?;
-                    for a in actions.chunks(act_dim) {
+                    let k = (i * rollouts + r) % samples;
+                    for a in sequences[k * horizon * act_dim..(k + 1) * horizon * act_dim].chunks(act_dim) {
                         task.apply_action(d, a);
                         for _ in 0..substeps {
                             d.step();

@@ -61,7 +61,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
-            iterations: 160,
+            iterations: 140,
             episodes_per_iteration: 1,
             episode_seconds: 10.0,
             updates_per_iteration: 10,
