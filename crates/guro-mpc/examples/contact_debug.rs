@@ -15,10 +15,20 @@ fn main() {
     let mut mppi = Mppi::new(task.clone(), MppiConfig { samples, noise_std: noise, ..Default::default() }).unwrap();
     let mut w = World::new(task.as_ref(), 0, 0);
     let feet = task.robot().foot_geoms;
+    let every: usize = std::env::var("EVERY").map_or(2, |v| v.parse().unwrap());
+    let mut obs = vec![0.0; task.obs_dim()];
     for s in 0..steps {
         let a = mppi.plan(w.data(), w.last_action()).unwrap().action.clone();
         let out = w.step_no_reset(task.as_ref(), &a);
+        if out.done {
+            println!("done");
+            break;
+        }
+        if s % every != 0 {
+            continue;
+        }
         let d = w.data();
+        let clearance = task.foot_clearance(d);
         let mut line = String::new();
         for (k, &g) in feet.iter().enumerate() {
             let (mut n, mut t) = (0.0, 0.0);
@@ -31,7 +41,6 @@ fn main() {
             }
             let v = d.object_velocity(guro_sim::mujoco_rs::prelude::MjtObjBase::mjOBJ_GEOM, g, false);
             let sp = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt();
-            let clr = task.foot_clearance(d)[k];
             line += &format!(
                 " {}:N{:5.1} r{:.2} v{:.2} x{:.2} c{:.3}",
                 guro_sim::robot::LEGS[k],
@@ -39,20 +48,10 @@ fn main() {
                 if n > 1.0 { t / n } else { 0.0 },
                 sp,
                 d.geom_xpos()[g][0],
-                clr
+                clearance[k]
             );
         }
-        let obs = {
-            let mut o = vec![0.0; task.obs_dim()];
-            w.observe(task.as_ref(), &mut o);
-            o
-        };
-        if s % std::env::var("EVERY").map_or(2, |v| v.parse().unwrap()) == 0 {
-            println!("t {:.2} prog {:.3} vx {:.2} gx {:.2} |{}", d.time(), task.progress(d), obs[0], obs[6], line);
-        }
-        if out.done {
-            println!("done");
-            break;
-        }
+        w.observe(task.as_ref(), &mut obs);
+        println!("t {:.2} prog {:.3} vx {:.2} gx {:.2} |{}", d.time(), task.progress(d), obs[0], obs[6], line);
     }
 }

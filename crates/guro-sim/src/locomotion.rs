@@ -583,16 +583,23 @@ impl LocomotionTask {
     /// swing part s ∈ [0, 1] of the cycle (trot: FR+RL, then FL+RR).
     #[must_use]
     pub fn swing_profile(&self, t: f64) -> [f64; 4] {
-        let g = &self.config.gait;
         let mut out = [0.0; 4];
-        for (k, off) in g.offsets.iter().enumerate() {
-            let phase = (t * g.frequency + off).rem_euclid(1.0);
-            if phase >= g.duty {
-                let s = (phase - g.duty) / (1.0 - g.duty);
-                out[k] = (std::f64::consts::PI * s).sin();
+        for (k, o) in out.iter_mut().enumerate() {
+            if let (_, Some(s)) = self.cycle(t, k) {
+                *o = (std::f64::consts::PI * s).sin();
             }
         }
         out
+    }
+
+    /// Where foot `k` ([`crate::robot::LEGS`] order) is in the gait cycle at time `t`: its
+    /// phase in [0, 1) and, in the swing part (phase ≥ duty), the swing fraction s ∈ [0, 1).
+    /// The gait term and both priors use it (the observation's gait clock is the same phase
+    /// without the offset).
+    fn cycle(&self, t: f64, k: usize) -> (f64, Option<f64>) {
+        let g = &self.config.gait;
+        let phase = (t * g.frequency + g.offsets[k]).rem_euclid(1.0);
+        (phase, (phase >= g.duty).then(|| (phase - g.duty) / (1.0 - g.duty)))
     }
 
     /// Foot targets (x, z) of the `trot` prior in each thigh-joint frame at time `t` (m),
@@ -611,17 +618,16 @@ impl LocomotionTask {
         let f = self.terrain.forward();
         let tan_slope = f[2] / f[0].hypot(f[1]);
         let mut out = [(0.0, 0.0); 4];
-        for (k, off) in g.offsets.iter().enumerate() {
+        for (k, o) in out.iter_mut().enumerate() {
             let (x0, z0) = leg::foot_position(HOME_POSE[3 * k + 1], HOME_POSE[3 * k + 2]);
             let x0 = x0 + z0 * tan_slope;
-            let phase = (t * g.frequency + off).rem_euclid(1.0);
-            out[k] = if phase < g.duty {
-                (x0 + stride * (0.5 - phase / g.duty), z0)
-            } else {
-                let s = (phase - g.duty) / (1.0 - g.duty);
-                let blend = 0.5 * (1.0 - (PI * s).cos());
-                let lift = ((PI * s).sin() / (PI * g.prior_swing_rise).sin()).min(1.0);
-                (x0 + stride * (blend - 0.5), z0 + g.prior_swing_height * lift)
+            *o = match self.cycle(t, k) {
+                (phase, None) => (x0 + stride * (0.5 - phase / g.duty), z0),
+                (_, Some(s)) => {
+                    let blend = 0.5 * (1.0 - (PI * s).cos());
+                    let lift = ((PI * s).sin() / (PI * g.prior_swing_rise).sin()).min(1.0);
+                    (x0 + stride * (blend - 0.5), z0 + g.prior_swing_height * lift)
+                }
             };
         }
         out

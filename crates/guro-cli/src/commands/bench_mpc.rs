@@ -97,24 +97,19 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
         let (horizon, samples) = (cfg.horizon, cfg.samples);
         let rollouts = (steps as usize / threads / (horizon * substeps)).max(1);
         let t0 = Instant::now();
-        let restored: Result<Vec<()>, _> = datas
-            .par_iter_mut()
-            .enumerate()
-            .map(|(i, d)| -> Result<(), guro_sim::SimError> {
-                for r in 0..rollouts {
-                    guro_sim::state::restore(d, &s)?;
-                    let k = (i * rollouts + r) % samples;
-                    for a in sequences[k * horizon * act_dim..(k + 1) * horizon * act_dim].chunks(act_dim) {
-                        task.apply_action(d, a);
-                        for _ in 0..substeps {
-                            d.step();
-                        }
+        datas.par_iter_mut().enumerate().try_for_each(|(i, d)| -> Result<(), guro_sim::SimError> {
+            for r in 0..rollouts {
+                guro_sim::state::restore(d, &s)?;
+                let k = (i * rollouts + r) % samples;
+                for a in sequences[k * horizon * act_dim..(k + 1) * horizon * act_dim].chunks(act_dim) {
+                    task.apply_action(d, a);
+                    for _ in 0..substeps {
+                        d.step();
                     }
                 }
-                Ok(())
-            })
-            .collect();
-        restored?;
+            }
+            Ok(())
+        })?;
         let raw = (rollouts * horizon * substeps * threads) as f64 / t0.elapsed().as_secs_f64();
         let rollout = steps as f64 / secs;
         let med = median(&ms);

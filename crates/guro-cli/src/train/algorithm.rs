@@ -305,21 +305,18 @@ impl Trainer {
             world.observe(task.as_ref(), &mut obs);
             // the behaviour policy's time includes the DT's when it takes part
             let t0 = Instant::now();
-            let executed = match actor.as_mut() {
-                Some(actor) => {
-                    let own = actor.act(&obs, reward);
-                    if coin.random::<f64>() < self.config.dagger {
-                        own
-                    } else {
-                        actor.record_action(&label);
-                        label.clone()
-                    }
+            let own = actor.as_mut().and_then(|actor| {
+                let own = actor.act(&obs, reward);
+                if coin.random::<f64>() < self.config.dagger {
+                    Some(own)
+                } else {
+                    actor.record_action(&label);
+                    None
                 }
-                None => label.clone(),
-            };
+            });
             plan_s += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
-            let out = world.step_no_reset(task.as_ref(), &executed);
+            let out = world.step_no_reset(task.as_ref(), own.as_deref().unwrap_or(&label));
             sim_s += t1.elapsed().as_secs_f64();
             reward = out.reward;
             episode.states.extend(obs.iter().map(|&v| v as f32));
