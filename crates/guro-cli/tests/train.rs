@@ -156,6 +156,34 @@ fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
 }
 
 #[test]
+fn a_residual_dt_is_evaluated_in_its_own_action_space() {
+    let tmp = tempfile::tempdir().unwrap();
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    let cfg = tmp.path().join("residual.toml");
+    let text =
+        format!("action_space = \"residual\"\n{}", smoke.replace("[dt]\n", "[dt]\ncondition_on_actions = false\n"));
+    std::fs::write(&cfg, text).unwrap();
+    let dir = tmp.path().join("run");
+    let v = train(&["--task", "flat", "--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    let saved = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(saved.contains("action_space = \"residual\"") && saved.contains("condition_on_actions = false"), "{saved}");
+    // `guro eval` of the final checkpoint replays the run's last evaluation only if it adds the
+    // feedforward back (flat has a trot prior, so the full-space reading would differ)
+    let eval = |ckpt: &str| {
+        let out = guro()
+            .args(["eval", "--checkpoint", ckpt, "--task", "flat", "--episodes", "1", "--seconds", "0.2", "--json"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone();
+        last_json(&out)
+    };
+    let e = eval(v["checkpoint"].as_str().unwrap());
+    assert_eq!(e["mean_return"], v["final_eval"]["mean_return"], "eval {e} vs train {}", v["final_eval"]);
+}
+
+#[test]
 fn same_seed_same_run() {
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));

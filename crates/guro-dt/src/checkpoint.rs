@@ -142,7 +142,13 @@ pub fn load(path: &Path, device: &Device) -> Result<(DecisionTransformer, Checkp
     if rest.len() < n {
         return Err(corrupt("truncated metadata".into()));
     }
-    let meta: CheckpointMeta = serde_json::from_slice(&rest[..n]).map_err(|e| corrupt(format!("bad metadata: {e}")))?;
+    let mut meta: serde_json::Value =
+        serde_json::from_slice(&rest[..n]).map_err(|e| corrupt(format!("bad metadata: {e}")))?;
+    // checkpoints written before `condition_on_actions` existed fed the actions in
+    if let Some(config) = meta.get_mut("config").and_then(serde_json::Value::as_object_mut) {
+        config.entry("condition_on_actions").or_insert(serde_json::Value::Bool(true));
+    }
+    let meta: CheckpointMeta = serde_json::from_value(meta).map_err(|e| corrupt(format!("bad metadata: {e}")))?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(rest[n..].to_vec()))
         .map_err(|e| corrupt(format!("bad weights: {e:?}")))?;
     let model = meta.config.init(device);

@@ -45,4 +45,12 @@ pub struct DecisionTransformerConfig {
     /// Upper bound of the log standard deviation.
     #[config(default = 2.0)]
     pub log_std_max: f64,
+    /// Feed the past actions in as tokens (Chen et al. 2021; default true). With `false` the
+    /// action tokens keep their place and timestep but carry no action (the embedding of a
+    /// zero action), so the policy conditions on returns-to-go and states only — the remedy
+    /// for the "copycat" failure of imitation from histories (Wen et al. 2020), where a
+    /// policy learns a_t ≈ a_{t−1} from a teacher whose consecutive actions are correlated
+    /// and then drifts once its own actions fill the context.
+    #[config(default = true)]
+    pub condition_on_actions: bool,
 }

@@ -80,6 +80,7 @@ pub struct DecisionTransformer {
     return_scale: f64,
     log_std_min: f64,
     log_std_max: f64,
+    condition_on_actions: bool,
 }
 
 /// One batch of (left-padded) trajectory windows.
@@ -122,6 +123,7 @@ impl DecisionTransformerConfig {
             return_scale: self.return_scale,
             log_std_min: self.log_std_min,
             log_std_max: self.log_std_max,
+            condition_on_actions: self.condition_on_actions,
         }
     }
 }
@@ -138,7 +140,8 @@ impl DecisionTransformer {
         let time = self.embed_timestep.forward(w.timesteps.clone()); // [B, K, d]
         let r = self.embed_return.forward(w.returns_to_go.clone().div_scalar(self.return_scale)) + time.clone();
         let s = self.embed_state.forward(w.states.clone()) + time.clone();
-        let a = self.embed_action.forward(w.actions.clone()) + time;
+        let actions = if self.condition_on_actions { w.actions.clone() } else { w.actions.zeros_like() };
+        let a = self.embed_action.forward(actions) + time;
         // interleave (R̂_t, s_t, a_t): [B, K, 3, d] → [B, 3K, d]
         let tokens = Tensor::stack::<4>(vec![r, s, a], 2).reshape([b, 3 * k, d]);
         let mut x = self.embed_dropout.forward(self.embed_ln.forward(tokens));

@@ -134,3 +134,23 @@ fn returns_to_go_are_discounted_suffix_sums() {
     assert!((r[2] - 3.0).abs() < 1e-6 && (r[1] - (2.0 + 0.99 * 3.0)).abs() < 1e-6);
     assert!((r[0] - (1.0 + 0.99 * 2.0 + 0.99 * 0.99 * 3.0)).abs() < 1e-5);
 }
+
+#[test]
+fn without_action_conditioning_past_actions_do_not_change_the_policy() {
+    let (sd, ad, k) = (5, 3, 8);
+    let trajs = toy_trajectories(sd, ad);
+    let w = windows_at(&trajs, &[(2, 18)], k, 0.99, 1000, &device());
+    let mut w2 = w.clone();
+    w2.actions = w.actions.clone().mul_scalar(-3.0).add_scalar(0.5);
+    let cfg = DecisionTransformerConfig::new(sd, ad).with_context(k).with_d_model(32).with_d_ff(64);
+    let with = cfg.init(&device());
+    assert_ne!(values(with.forward(&w).mean), values(with.forward(&w2).mean), "actions are inputs by default");
+    let without = cfg.with_condition_on_actions(false).init(&device());
+    let (p1, p2) = (without.forward(&w), without.forward(&w2));
+    assert_eq!(values(p1.mean), values(p2.mean));
+    assert_eq!(values(p1.log_std), values(p2.log_std));
+    // states still matter
+    let mut w3 = w.clone();
+    w3.states = w.states.clone().add_scalar(1.0);
+    assert_ne!(values(without.forward(&w).mean), values(without.forward(&w3).mean));
+}

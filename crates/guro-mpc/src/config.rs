@@ -54,6 +54,14 @@ pub struct MppiConfig {
     /// With 4 the contact forces are unconverged and MPPI optimises the planning model's errors
     /// (flat: mean reward −0.92 at 4, −0.39 at 10; BENCHMARKS.md).
     pub planner_solver_iterations: Option<usize>,
+    /// Weight w_r of a cost on the planned correction to the task's feedforward:
+    /// w_r · Σ_t mean_j r_{t,j}² is added to every sample's cost when ranking the samples (not
+    /// to the reported stage costs). Default 10; 0 turns it off. Without it the nominal
+    /// correction random-walks under the sampling noise — a teacher whose actions are not a
+    /// function of the state (flat: 0.42 RMS away from the trot feedforward, mean reward
+    /// −0.46; with 10: 0.12 and −0.21; BENCHMARKS.md). It is the control-cost term of
+    /// information-theoretic MPPI (Williams et al. 2017) with the feedforward as the mean.
+    pub residual_cost: f64,
     /// Seed of the sampling and process noise (default 0).
     pub seed: u64,
 }
@@ -74,6 +82,7 @@ impl Default for MppiConfig {
             process_noise_on_qpos: false,
             planner_dt: Some(0.01),
             planner_solver_iterations: Some(10),
+            residual_cost: 10.0,
             seed: 0,
         }
     }
@@ -124,6 +133,9 @@ impl MppiConfig {
             && !(dt.is_finite() && dt > 0.0)
         {
             return bad("planner_dt", "a finite timestep > 0 s");
+        }
+        if !(self.residual_cost.is_finite() && self.residual_cost >= 0.0) {
+            return bad("residual_cost", "a finite value ≥ 0");
         }
         if self.planner_solver_iterations == Some(0) {
             return bad("planner_solver_iterations", "at least 1");

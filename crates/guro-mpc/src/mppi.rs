@@ -389,6 +389,11 @@ impl Mppi {
                 }
             });
         self.plan.physics_steps += (k * t * self.substeps) as u64;
+        if cfg.residual_cost > 0.0 {
+            for (c, seq) in self.costs.iter_mut().zip(self.samples.chunks(t * a)) {
+                *c += cfg.residual_cost * seq.iter().map(|r| r * r).sum::<f64>() / a as f64;
+            }
+        }
         self.plan.timings.rollout_ms += ms(t0);
         let t0 = Instant::now();
         // 3. importance weights and the update

@@ -82,6 +82,7 @@ fn exact(process_noise: f64) -> MppiConfig {
         process_noise,
         planner_dt: None,
         planner_solver_iterations: None,
+        residual_cost: 0.0, // plain MPPI: these tasks have no feedforward to stay near
         ..Default::default()
     }
 }
@@ -228,6 +229,8 @@ fn bad_settings_are_clear_errors() {
         (MppiConfig { process_noise: f64::INFINITY, ..Default::default() }, "process_noise"),
         (MppiConfig { iterations: 0, ..Default::default() }, "iterations"),
         (MppiConfig { planner_dt: Some(0.003), ..Default::default() }, "planner_dt"),
+        (MppiConfig { residual_cost: -1.0, ..Default::default() }, "residual_cost"),
+        (MppiConfig { residual_cost: f64::NAN, ..Default::default() }, "residual_cost"),
     ];
     for (cfg, field) in cases {
         let err = Mppi::new(task.clone(), cfg).unwrap_err().to_string();
@@ -327,4 +330,37 @@ fn plans_are_the_task_prior_plus_the_planned_correction() {
         guro_sim::state::capture(&data, &mut s);
         assert_eq!(s, plan.states[(t + 1) * n..(t + 2) * n].to_vec());
     }
+}
+
+#[test]
+fn the_residual_cost_keeps_the_plan_near_the_feedforward() {
+    // the goal needs a push along −y that the feedforward does not give: without a residual
+    // cost MPPI corrects freely, with a large one it stays close to the feedforward, and the
+    // reported stage costs stay the task's own
+    let task: Arc<dyn Task> = Arc::new(Pushed(PointMass::new()));
+    let correction = |residual_cost: f64| {
+        let mut mppi = Mppi::new(task.clone(), MppiConfig { residual_cost, ..exact(0.0) }).unwrap();
+        let mut data = new_data(task.model());
+        let (mut last, mut p, mut total) = (vec![0.0; 2], [0.0; 2], 0.0);
+        for _ in 0..40 {
+            let plan = mppi.plan(&data, &last).unwrap().clone();
+            task.prior_action(data.time(), &mut p);
+            total += (plan.action[0] - p[0]).powi(2) + (plan.action[1] - p[1]).powi(2);
+            let mut check = new_data(task.model());
+            check
+                .set_state(&plan.states[..guro_sim::state::state_size(task.model())], guro_sim::state::STATE_SPEC)
+                .unwrap();
+            task.apply_action(&mut check, &plan.actions[..2]);
+            check.step();
+            check.step();
+            assert_eq!(plan.costs[0], task.stage_cost(&check, &plan.actions[..2], &last), "stage cost without w_r");
+            task.apply_action(&mut data, &plan.action);
+            data.step();
+            data.step();
+            last = plan.action.clone();
+        }
+        total
+    };
+    let (free, held) = (correction(0.0), correction(50.0));
+    assert!(held < 0.2 * free, "mean squared correction with w_r 50: {held}, without: {free}");
 }

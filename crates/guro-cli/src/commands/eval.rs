@@ -9,7 +9,7 @@ use serde_json::json;
 use crate::cli::EvalArgs;
 use crate::mcap_log::{RunLog, RunMeta};
 use crate::report;
-use crate::train::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+use crate::train::{ActionSpace, EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 
 /// What `guro eval --json` prints.
 #[derive(Debug, Serialize)]
@@ -58,6 +58,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .or_else(|| meta.extra.get("target_return").and_then(serde_json::Value::as_f64))
         .unwrap_or(0.0);
     let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
+    let action_space: ActionSpace = match meta.extra.get("action_space") {
+        Some(v) => serde_json::from_value(v.clone())
+            .with_context(|| format!("'{}': unknown action_space {v}", path.display()))?,
+        None => ActionSpace::Full,
+    };
     let mut log = match &args.log {
         Some(p) => Some(RunLog::create(
             p,
@@ -81,6 +86,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         &seeds,
         target,
         gamma,
+        action_space,
         &device,
         log.as_mut().map(|l| EvalLog { log: l, episodes: usize::MAX, clock_ns: &mut clock, extra: json!({}) }),
     )

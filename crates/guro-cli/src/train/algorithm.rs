@@ -292,22 +292,30 @@ impl Trainer {
             plan_s += t0.elapsed().as_secs_f64();
             planner_steps += plan.physics_steps;
             let step = world.episode_step();
+            let (space, time) = (self.config.action_space, world.data().time());
             if self.config.buffer.store_predictions && step.is_multiple_of(every) {
                 let horizon = plan.costs.len();
+                let mut actions = plan.actions[..horizon * ad].to_vec();
+                for (j, a) in actions.chunks_mut(ad).enumerate() {
+                    space.label(task.as_ref(), time + j as f64 * task.ctrl_dt(), a);
+                }
                 predictions.push(Trajectory {
                     states: plan.observations[..horizon * od].iter().map(|&v| v as f32).collect(),
-                    actions: plan.actions[..horizon * ad].iter().map(|&v| v as f32).collect(),
+                    actions: actions.iter().map(|&v| v as f32).collect(),
                     rewards: plan.costs.iter().map(|&c| -c as f32).collect(),
                     start_timestep: step,
                 });
             }
-            let label = plan.action.clone();
+            let mppi_action = plan.action.clone();
+            let mut label = mppi_action.clone();
+            space.label(task.as_ref(), time, &mut label);
             world.observe(task.as_ref(), &mut obs);
             // the behaviour policy's time includes the DT's when it takes part
             let t0 = Instant::now();
             let own = actor.as_mut().and_then(|actor| {
-                let own = actor.act(&obs, reward);
+                let mut own = actor.act(&obs, reward);
                 if coin.random::<f64>() < self.config.dagger {
+                    space.execute(task.as_ref(), time, &mut own);
                     Some(own)
                 } else {
                     actor.record_action(&label);
@@ -316,7 +324,7 @@ impl Trainer {
             });
             plan_s += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
-            let out = world.step_no_reset(task.as_ref(), own.as_deref().unwrap_or(&label));
+            let out = world.step_no_reset(task.as_ref(), own.as_deref().unwrap_or(&mppi_action));
             sim_s += t1.elapsed().as_secs_f64();
             reward = out.reward;
             episode.states.extend(obs.iter().map(|&v| v as f32));
@@ -403,6 +411,7 @@ impl Trainer {
             &seeds,
             self.target_return(),
             self.config.gamma,
+            self.config.action_space,
             &plain,
             log,
         )

@@ -62,6 +62,7 @@ pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
             "seed": trainer.seed,
             "target_return": trainer.target_return(),
             "gamma": trainer.config.gamma,
+            "action_space": trainer.config.action_space,
         }),
     };
     guro_dt::checkpoint::save(&tmp.join("model.ckpt"), &trainer.model, &meta)?;

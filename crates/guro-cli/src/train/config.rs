@@ -3,6 +3,7 @@
 //! where it does not. A TOML file overrides any field (see [`crate::config::overlay`]); the
 //! resolved configuration is written to every run folder as `config.toml`.
 
+use super::ActionSpace;
 use guro_dt::DecisionTransformerConfig;
 use guro_mpc::MppiConfig;
 use guro_optim::{EntropyDual, MetricConfig, OptimizerKind, TrustRegionConfig};
@@ -48,6 +49,9 @@ pub struct TrainConfig {
     pub dagger: f64,
     /// First iteration whose rollouts use `dagger` (the DT needs some training first).
     pub dagger_start: usize,
+    /// What the DT outputs: `full` actions (default; the paper) or a `residual` over the task's
+    /// feedforward stepping pattern, as MPPI plans (not in the paper; see [`ActionSpace`]).
+    pub action_space: ActionSpace,
     /// The replay buffer.
     pub buffer: BufferConfig,
     /// The Decision Transformer (state and action sizes come from the task).
@@ -76,6 +80,7 @@ impl Default for TrainConfig {
             log_eval_episodes: 1,
             dagger: 0.0,
             dagger_start: 5,
+            action_space: ActionSpace::Full,
             buffer: BufferConfig::default(),
             dt: DtConfig::default(),
             optim: OptimConfig::default(),
@@ -125,6 +130,9 @@ pub struct DtConfig {
     pub max_timestep: usize,
     /// Returns-to-go are divided by this before embedding.
     pub return_scale: f64,
+    /// Past actions are model inputs (Chen et al. 2021; default true); `false` conditions on
+    /// returns-to-go and states only (see `DecisionTransformerConfig::condition_on_actions`).
+    pub condition_on_actions: bool,
 }
 
 impl Default for DtConfig {
@@ -139,6 +147,7 @@ impl Default for DtConfig {
             dropout: d.dropout,
             max_timestep: d.max_timestep,
             return_scale: d.return_scale,
+            condition_on_actions: d.condition_on_actions,
         }
     }
 }
@@ -156,6 +165,7 @@ impl DtConfig {
             .with_dropout(self.dropout)
             .with_max_timestep(self.max_timestep)
             .with_return_scale(self.return_scale)
+            .with_condition_on_actions(self.condition_on_actions)
     }
 }
 

@@ -8,6 +8,7 @@ use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
 use serde::Serialize;
 use serde_json::json;
 
+use super::ActionSpace;
 use crate::mcap_log::{Level, RunLog};
 
 /// World seeds of the held-out evaluation episodes start here; training rollouts use seeds
@@ -72,8 +73,8 @@ pub struct EvalLog<'a> {
 }
 
 /// Runs `seeds.len()` episodes of `task` with the DT acting alone (the mean action, clamped),
-/// conditioned on `target_return` (discounted with `gamma`). `model` should be in inference
-/// mode (`Module::valid`).
+/// conditioned on `target_return` (discounted with `gamma`), its output read in
+/// `action_space`. `model` should be in inference mode (`Module::valid`).
 ///
 /// # Errors
 /// Log write errors.
@@ -86,6 +87,7 @@ pub fn evaluate(
     seeds: &[u64],
     target_return: f64,
     gamma: f64,
+    action_space: ActionSpace,
     device: &Device,
     mut log: Option<EvalLog<'_>>,
 ) -> Result<Vec<EpisodeMetrics>> {
@@ -109,7 +111,8 @@ pub fn evaluate(
         }
         let metrics = loop {
             world.observe(task, &mut obs);
-            let action = actor.act(&obs, reward);
+            let mut action = actor.act(&obs, reward);
+            action_space.execute(task, world.data().time(), &mut action);
             if let Some(l) = logging.as_mut() {
                 l.log.control_step_numbered(task, &mut world, &action, &mut scratch, i as u64)?;
             }

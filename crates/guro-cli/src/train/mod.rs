@@ -1,5 +1,6 @@
 //! `guro train`: GuRO end to end (Algorithm 1 in [`algorithm`]), and the pieces around it.
 
+pub mod action_space;
 pub mod algorithm;
 pub mod buffer;
 pub mod checkpoint;
@@ -9,6 +10,7 @@ pub mod plots;
 pub mod progress;
 pub mod run;
 
+pub use action_space::ActionSpace;
 pub use algorithm::{IterationRecord, Progress, Timers, Trainer, mix};
 pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
 pub use config::{BufferConfig, ConfigError, DtConfig, OptimConfig, TrainConfig};
