@@ -248,6 +248,9 @@ pub struct MppiFlags {
     /// Planner physics timestep (s).
     #[arg(long, allow_hyphen_values = true)]
     pub planner_dt: Option<f64>,
+    /// Weight of the cost on the planned correction to the feedforward (0 = off).
+    #[arg(long, allow_hyphen_values = true)]
+    pub residual_cost: Option<f64>,
 }
 
 /// `guro mpc`.

@@ -176,6 +176,7 @@ fn mpc_rejects_bad_settings_with_the_field_name() {
         ("--horizon", "0", "horizon"),
         ("--noise", "-1", "noise_std"),
         ("--temperature", "nan", "temperature"),
+        ("--residual-cost", "-1", "residual_cost"),
     ] {
         let out = guro()
             .args(["mpc", "--task", "flat", "--seconds", "0.1", flag, value])

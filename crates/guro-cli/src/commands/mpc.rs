@@ -82,6 +82,9 @@ pub fn mppi_config(flags: &MppiFlags, seed: u64) -> Result<MppiConfig> {
     if let Some(v) = flags.planner_dt {
         cfg.planner_dt = Some(v);
     }
+    if let Some(v) = flags.residual_cost {
+        cfg.residual_cost = v;
+    }
     cfg.validate()?;
     Ok(cfg)
 }
