@@ -53,8 +53,7 @@ fn main() -> Result<()> {
     let task = Arc::new(build_task(task_name, world_seed, seconds, None, None)?);
     let target = meta.extra.get("target_return").and_then(serde_json::Value::as_f64).unwrap_or(0.0);
     let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
-    let space: ActionSpace =
-        meta.extra.get("action_space").map_or(Ok(ActionSpace::Full), |v| serde_json::from_value(v.clone()))?;
+    let space = ActionSpace::of_checkpoint(&meta)?;
     let mut actor =
         Actor::new(model, meta.normalizer.clone(), &meta.config, target as f32, &device).with_discount(gamma as f32);
     let residual_cost =

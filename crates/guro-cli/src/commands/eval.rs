@@ -58,11 +58,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .or_else(|| meta.extra.get("target_return").and_then(serde_json::Value::as_f64))
         .unwrap_or(0.0);
     let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
-    let action_space: ActionSpace = match meta.extra.get("action_space") {
-        Some(v) => serde_json::from_value(v.clone())
-            .with_context(|| format!("'{}': unknown action_space {v}", path.display()))?,
-        None => ActionSpace::Full,
-    };
+    let action_space = ActionSpace::of_checkpoint(&meta)
+        .with_context(|| format!("'{}': bad action_space in the checkpoint metadata", path.display()))?;
     let mut log = match &args.log {
         Some(p) => Some(RunLog::create(
             p,

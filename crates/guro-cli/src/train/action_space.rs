@@ -44,6 +44,15 @@ impl ActionSpace {
         }
     }
 
+    /// The action space a checkpoint was trained in, from its metadata (`full` when the
+    /// checkpoint predates the setting).
+    ///
+    /// # Errors
+    /// An `action_space` entry that is neither `full` nor `residual`.
+    pub fn of_checkpoint(meta: &guro_dt::CheckpointMeta) -> Result<Self, serde_json::Error> {
+        meta.extra.get("action_space").map_or(Ok(Self::Full), |v| serde_json::from_value(v.clone()))
+    }
+
     /// Turns the DT's `output` at episode time `time` (s) into the action to execute, in place.
     pub fn execute(self, task: &dyn Task, time: f64, output: &mut [f64]) {
         if self == Self::Residual {

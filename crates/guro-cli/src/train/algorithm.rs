@@ -306,8 +306,7 @@ impl Trainer {
                     start_timestep: step,
                 });
             }
-            let mppi_action = plan.action.clone();
-            let mut label = mppi_action.clone();
+            let mut label = plan.action.clone();
             space.label(task.as_ref(), time, &mut label);
             world.observe(task.as_ref(), &mut obs);
             // the behaviour policy's time includes the DT's when it takes part
@@ -324,7 +323,7 @@ impl Trainer {
             });
             plan_s += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
-            let out = world.step_no_reset(task.as_ref(), own.as_deref().unwrap_or(&mppi_action));
+            let out = world.step_no_reset(task.as_ref(), own.as_deref().unwrap_or(&plan.action));
             sim_s += t1.elapsed().as_secs_f64();
             reward = out.reward;
             episode.states.extend(obs.iter().map(|&v| v as f32));
