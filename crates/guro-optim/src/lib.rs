@@ -11,6 +11,10 @@
 //! | grad L = Ḡ^† ⊙ ∇L | [`riemannian_direction`] |
 //! | θ ← θ − η Ḡ^† ⊙ ∇L, KL backtracking | [`kl_line_search`] |
 //!
+//! Not in the paper, both on by default in [`TrustRegionConfig`]: the line search starts from
+//! the TRPO step √(2δ_KL / dᵀḠd) instead of a fixed η_θ, and one contraction above the
+//! fraction of it accepted the update before ([`adaptive_start`]).
+//!
 //! The optimiser knows nothing about transformers: a caller implements [`PolicyObjective`]
 //! for its model and batch. [`Optimizer`] puts the ablations (burn's Adam and SGD) behind the
 //! same interface, with the same entropy dual and loss.
@@ -25,5 +29,5 @@ pub use dual::EntropyDual;
 pub use metric::{DiagonalMetric, MetricConfig, MetricStats, ema_metric, instantaneous_metric};
 pub use trust_region::{
     Optimizer, OptimizerKind, OptimizerState, PolicyObjective, RiemannianTrustRegion, StepReport, TrustRegionConfig,
-    kl_line_search, riemannian_direction,
+    adaptive_start, kl_line_search, riemannian_direction,
 };

@@ -57,6 +57,12 @@ pub struct TrustRegionConfig {
     /// Start the line search from the TRPO step √(2δ_KL / dᵀḠd) instead of η_θ (default on;
     /// off = the paper's rule; η_θ is still used when dᵀḠd is 0).
     pub trpo_initial_step: bool,
+    /// With `trpo_initial_step`: start each line search one contraction above the fraction of
+    /// the TRPO step accepted the time before, η₀ = √(2δ_KL / dᵀḠd) · min(1, ρ / c), instead of
+    /// at the trust-region boundary every time (default on; see [`adaptive_start`]). The steps
+    /// tried lie on the same grid, so the accepted step is the same up to one contraction,
+    /// and the backtracks drop from ≈ 14 to ≈ 1 per update on the DT (BENCHMARKS.md).
+    pub adaptive_start: bool,
     /// Clip each coordinate of the direction to ±this value, as in Sophia (off by default).
     pub clip: Option<f64>,
 }
@@ -69,6 +75,7 @@ impl Default for TrustRegionConfig {
             initial_step: 1e-4,
             max_backtracks: 20,
             trpo_initial_step: true,
+            adaptive_start: true,
             clip: None,
         }
     }
@@ -123,6 +130,24 @@ fn quadratic_form(metric: &DiagonalMetric, d: &ParamTensors) -> f64 {
         .sum()
 }
 
+/// The fraction ρ' of the TRPO step at which the next line search starts, given the fraction
+/// `last_tried` of the last step size this one tried (the accepted one, or the smallest
+/// rejected one): one contraction larger, at most the trust-region boundary,
+/// ρ' = min(1, ρ / c). Starting there, a search that needs the same step as last time
+/// rejects one try and accepts the next; one that could take a larger step moves up one
+/// contraction per update.
+///
+/// # Example
+/// ```
+/// use guro_optim::adaptive_start;
+/// assert!((adaptive_start(0.8 * 0.8, 0.8) - 0.8).abs() < 1e-12);
+/// assert_eq!(adaptive_start(0.9, 0.8), 1.0);
+/// ```
+#[must_use]
+pub fn adaptive_start(last_tried: f64, contraction: f64) -> f64 {
+    if last_tried.is_finite() && last_tried > 0.0 { (last_tried / contraction).min(1.0) } else { 1.0 }
+}
+
 /// Eq. (`covariant`) inside the backtracking loop: θ' = θ + η d with η ← c·η until
 /// mean KL(π_θ ‖ π_θ') ≤ δ_KL, at most `max_backtracks` tries. Returns the new module (or the
 /// original one, unchanged, if no step size was accepted), the accepted η, the KL and the
@@ -155,13 +180,16 @@ pub struct RiemannianTrustRegion {
     pub metric: DiagonalMetric,
     /// Trust-region settings.
     pub config: TrustRegionConfig,
+    /// Fraction of the TRPO step the next line search starts at ([`adaptive_start`]; 1 = the
+    /// trust-region boundary).
+    pub start_ratio: f64,
 }
 
 impl RiemannianTrustRegion {
     /// The optimiser of Algorithm 1 with the given dual, metric and trust-region settings.
     #[must_use]
     pub fn new(dual: EntropyDual, metric: MetricConfig, config: TrustRegionConfig) -> Self {
-        Self { dual, metric: DiagonalMetric::new(metric), config }
+        Self { dual, metric: DiagonalMetric::new(metric), config, start_ratio: 1.0 }
     }
 
     /// One iteration of Algorithm 1, lines 8–22, on the batch behind `objective`.
@@ -179,14 +207,20 @@ impl RiemannianTrustRegion {
         let grad = flat_grads(&model, &GradientsParams::from_grads(loss.backward(), &model));
         // line 15: Riemannian direction d = −Ḡ^† ⊙ ∇L
         let d = riemannian_direction(&self.metric, &grad, self.config.clip);
-        // lines 16–22: trust-region backtracking
-        let eta0 = if self.config.trpo_initial_step {
-            let q = quadratic_form(&self.metric, &d);
-            if q > 0.0 { (2.0 * self.config.max_kl / q).sqrt() } else { self.config.initial_step }
-        } else {
-            self.config.initial_step
-        };
-        let (model, found, backtracks) = kl_line_search(model, &d, eta0, &self.config, objective);
+        // lines 16–22: trust-region backtracking, from η_θ or from the TRPO step √(2δ_KL / dᵀḠd)
+        // (times the adaptive start's fraction)
+        let q = quadratic_form(&self.metric, &d);
+        let trpo = self.config.trpo_initial_step && q > 0.0;
+        let adaptive = trpo && self.config.adaptive_start;
+        let boundary = if trpo { (2.0 * self.config.max_kl / q).sqrt() } else { self.config.initial_step };
+        let start = if adaptive { boundary * self.start_ratio } else { boundary };
+        let (model, found, backtracks) = kl_line_search(model, &d, start, &self.config, objective);
+        if adaptive {
+            // the last step size tried: the accepted one, or the smallest rejected one
+            let c = self.config.contraction;
+            let last = found.map_or(start * c.powi(backtracks.saturating_sub(1) as i32), |(eta, _)| eta);
+            self.start_ratio = adaptive_start(last / boundary, c);
+        }
         let loss_after = objective.loss(&model, alpha, self.dual.target_entropy).into_scalar::<f32>() as f64;
         let (accepted, (step_size, kl)) = (found.is_some(), found.unwrap_or((0.0, 0.0)));
         let report = StepReport {
@@ -217,8 +251,9 @@ pub enum OptimizerKind {
 }
 
 /// Everything an [`Optimizer`] carries between iterations, for checkpoints: the dual β, the
-/// metric diagonals Ḡ (Riemannian) and burn's optimiser record (Adam moments; SGD has none).
-#[derive(Debug, Clone, Default, PartialEq)]
+/// metric diagonals Ḡ and the line search's start (Riemannian) and burn's optimiser record
+/// (Adam moments; SGD has none).
+#[derive(Debug, Clone, PartialEq)]
 pub struct OptimizerState {
     /// β = log α.
     pub beta: f64,
@@ -226,8 +261,16 @@ pub struct OptimizerState {
     pub metric: Vec<(ParamId, Vec<f32>)>,
     /// Metric updates so far (for the bias correction).
     pub metric_updates: u64,
+    /// [`RiemannianTrustRegion::start_ratio`] (1 for Adam and SGD).
+    pub start_ratio: f64,
     /// burn's `OptimizerRecord` as bytes (Adam / SGD only).
     pub burn_record: Vec<u8>,
+}
+
+impl Default for OptimizerState {
+    fn default() -> Self {
+        Self { beta: 0.0, metric: Vec::new(), metric_updates: 0, start_ratio: 1.0, burn_record: Vec::new() }
+    }
 }
 
 /// Any of the three update rules, with the entropy dual and the same loss for all.
@@ -291,6 +334,7 @@ impl Optimizer {
                 beta: r.dual.beta,
                 metric: r.metric.state(),
                 metric_updates: r.metric.updates(),
+                start_ratio: r.start_ratio,
                 burn_record: Vec::new(),
             },
             Optimizer::Adam { dual, optim, .. } | Optimizer::Sgd { dual, optim, .. } => OptimizerState {
@@ -310,6 +354,7 @@ impl Optimizer {
             Optimizer::Riemannian(mut r) => {
                 r.dual.beta = state.beta;
                 r.metric.restore(state.metric, state.metric_updates, device);
+                r.start_ratio = state.start_ratio;
                 Optimizer::Riemannian(r)
             }
             Optimizer::Adam { mut dual, optim, lr } => {

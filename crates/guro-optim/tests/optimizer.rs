@@ -234,3 +234,50 @@ fn all_three_update_rules_reduce_the_nll_on_synthetic_imitation() {
         assert!(end < start - 0.3, "{kind:?} did not reduce the NLL: {start} → {end}");
     }
 }
+
+/// `steps` Riemannian updates with the TRPO initial step; with `restart_at = Some(k)` the
+/// optimiser is rebuilt from its [`Optimizer::state`] after `k` of them, as `--resume` does.
+/// Returns the total backtracks, the step sizes and the final parameters.
+fn trpo_run(
+    mut model: TinyPolicy,
+    adaptive: bool,
+    steps: usize,
+    restart_at: Option<usize>,
+) -> (usize, Vec<f64>, Vec<Vec<f32>>) {
+    let device = Device::flex().autodiff();
+    let (s, a) = data(256, 7, &device);
+    let trust = TrustRegionConfig { trpo_initial_step: true, adaptive_start: adaptive, ..Default::default() };
+    let build = || {
+        Optimizer::new(OptimizerKind::Riemannian, EntropyDual::new(0.2, 1e-3, 0.0), MetricConfig::default(), trust, 0.0)
+    };
+    let mut opt = build();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let (mut backtracks, mut sizes) = (0, Vec::new());
+    for k in 0..steps {
+        if restart_at == Some(k) {
+            let state = opt.state().unwrap();
+            opt = build().load_state(state, &device).unwrap();
+        }
+        let batch = Batch::new(&model, s.clone(), a.clone(), &mut rng);
+        let (m, r) = opt.step(model, &batch);
+        model = m;
+        assert!(r.accepted && r.kl <= 0.01 + 1e-9, "step {k}: {r:?}");
+        backtracks += r.backtracks;
+        sizes.push(r.step_size);
+    }
+    (backtracks, sizes, flat_values(&model).values().map(|t| t.to_data().try_to_vec::<f32>().unwrap()).collect())
+}
+
+#[test]
+fn the_adaptive_start_backtracks_less_and_resumes_exactly_from_its_state() {
+    let init = TinyPolicy::new(&Device::flex().autodiff());
+    let (boundary, boundary_sizes, _) = trpo_run(init.clone(), false, 20, None);
+    let (adaptive, adaptive_sizes, params) = trpo_run(init.clone(), true, 20, None);
+    println!("backtracks over 20 updates: boundary start {boundary}, adaptive start {adaptive}");
+    println!("step sizes: boundary {boundary_sizes:?}\nadaptive {adaptive_sizes:?}");
+    assert!(adaptive < boundary, "adaptive start {adaptive} backtracks, boundary start {boundary}");
+    // the state carries the start: a rebuilt optimiser continues bit for bit
+    let (resumed, resumed_sizes, resumed_params) = trpo_run(init, true, 20, Some(9));
+    assert_eq!((resumed, resumed_sizes), (adaptive, adaptive_sizes));
+    assert_eq!(resumed_params, params);
+}

@@ -74,11 +74,18 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
     let device = plain.clone().autodiff();
     let mut train_ms = serde_json::Map::new();
     let mut params = 0;
-    for kind in [OptimizerKind::Riemannian, OptimizerKind::Adam, OptimizerKind::Sgd] {
+    // the settings `guro train` runs with, and the Riemannian update with its line search
+    // started at the trust-region boundary every time (`adaptive_start = false`)
+    let defaults = crate::train::OptimConfig::default();
+    let boundary = crate::train::OptimConfig { adaptive_start: false, ..defaults };
+    for (key, kind, o) in [
+        ("riemannian", OptimizerKind::Riemannian, &defaults),
+        ("riemannian_boundary_start", OptimizerKind::Riemannian, &boundary),
+        ("adam", OptimizerKind::Adam, &defaults),
+        ("sgd", OptimizerKind::Sgd, &defaults),
+    ] {
         let mut model = cfg.init(&device);
         params = model.num_params();
-        // the settings `guro train` runs with (the paper's rule for Riemannian)
-        let o = crate::train::OptimConfig::default();
         let mut opt = Optimizer::new(kind, o.dual(), o.metric(), o.trust(), o.lr);
         let mut times = Vec::new();
         for i in 0..=n {
@@ -90,8 +97,7 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
                 times.push(t0.elapsed().as_secs_f64() * 1e3);
             }
         }
-        let key = serde_json::to_value(kind)?.as_str().unwrap_or("?").to_string();
-        train_ms.insert(key, json!(median(&times)));
+        train_ms.insert(key.to_string(), json!(median(&times)));
     }
     // the bare Adam step (the figure PyTorch users quote)
     let mut model = cfg.init(&device);

@@ -95,6 +95,7 @@ pub fn variants() -> Vec<Variant> {
         r("riemannian", m, t),
         r("riemannian+bias", MetricConfig { bias_correction: true, ..m }, t),
         r("riemannian+trpo", m, TrustRegionConfig { trpo_initial_step: true, ..t }),
+        r("riemannian+trpo-boundary", m, TrustRegionConfig { trpo_initial_step: true, adaptive_start: false, ..t }),
         r("riemannian+clip", m, TrustRegionConfig { clip: Some(1.0), ..t }),
         r(
             "riemannian+bias+trpo",

@@ -204,6 +204,7 @@ fn save_optimizer(path: &Path, s: &OptimizerState) -> Result<()> {
         ("format".to_string(), "guro-optimizer-1".to_string()),
         ("beta".to_string(), format!("{:?}", s.beta)),
         ("metric_updates".to_string(), s.metric_updates.to_string()),
+        ("start_ratio".to_string(), format!("{:?}", s.start_ratio)),
     ]);
     safetensors::serialize_to_file(views, Some(meta), path)
         .with_context(|| format!("cannot write '{}'", path.display()))
@@ -220,7 +221,9 @@ fn load_optimizer(path: &Path) -> Result<OptimizerState> {
     }
     let beta: f64 = meta.get("beta").with_context(bad)?.parse().with_context(bad)?;
     let metric_updates: u64 = meta.get("metric_updates").with_context(bad)?.parse().with_context(bad)?;
-    let mut state = OptimizerState { beta, metric_updates, ..OptimizerState::default() };
+    // written since the adaptive line-search start; older checkpoints start at the boundary
+    let start_ratio: f64 = meta.get("start_ratio").map_or(Ok(1.0), |v| v.parse()).with_context(bad)?;
+    let mut state = OptimizerState { beta, metric_updates, start_ratio, ..OptimizerState::default() };
     let mut names: Vec<String> = st.names().into_iter().map(str::to_string).collect();
     names.sort();
     for name in names {

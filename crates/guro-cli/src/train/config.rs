@@ -199,6 +199,10 @@ pub struct OptimConfig {
     /// Option: start the line search from √(2δ_KL / dᵀḠd) (default on: it wins the
     /// convergence benchmark; false = the paper's rule).
     pub trpo_initial_step: bool,
+    /// Option, with `trpo_initial_step`: start each line search one contraction above the
+    /// fraction of the TRPO step accepted the time before (default on: same steps, ≈ 1
+    /// backtrack instead of ≈ 14; false = start at the trust-region boundary every time).
+    pub adaptive_start: bool,
     /// Option: clip each direction coordinate to ±clip; 0 = off (the paper).
     pub clip: f64,
     /// Learning rate of the Adam and SGD ablations (Online-DT: 1e-4).
@@ -221,6 +225,7 @@ impl Default for OptimConfig {
             max_backtracks: t.max_backtracks,
             bias_correction: m.bias_correction,
             trpo_initial_step: t.trpo_initial_step,
+            adaptive_start: t.adaptive_start,
             clip: 0.0,
             lr: 1e-4,
         }
@@ -249,6 +254,7 @@ impl OptimConfig {
             initial_step: self.step_size,
             max_backtracks: self.max_backtracks,
             trpo_initial_step: self.trpo_initial_step,
+            adaptive_start: self.adaptive_start,
             clip: (self.clip > 0.0).then_some(self.clip),
         }
     }
@@ -411,6 +417,22 @@ mod tests {
         let c: TrainConfig = crate::config::overlay(&TrainConfig::default(), SMOKE, "configs/smoke.toml").unwrap();
         c.validate().unwrap();
         assert!(c.iterations >= 2 && c.episode_seconds <= 1.0);
+    }
+
+    #[test]
+    fn every_shipped_config_is_valid() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let c: TrainConfig = crate::config::overlay_file(&TrainConfig::default(), &path)
+                    .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                c.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                seen += 1;
+            }
+        }
+        assert!(seen >= 3, "only {seen} configs in {}", dir.display());
     }
 
     #[test]
