@@ -60,8 +60,10 @@ pub struct TrustRegionConfig {
     /// With `trpo_initial_step`: start each line search one contraction above the fraction of
     /// the TRPO step accepted the time before, η₀ = √(2δ_KL / dᵀḠd) · min(1, ρ / c), instead of
     /// at the trust-region boundary every time (default on; see [`adaptive_start`]). The steps
-    /// tried lie on the same grid, so the accepted step is the same up to one contraction,
-    /// and the backtracks drop from ≈ 14 to ≈ 1 per update on the DT (BENCHMARKS.md).
+    /// tried stay on the same grid of fractions c^k; while the largest admissible fraction
+    /// changes slowly between updates the accepted steps are those of the boundary start
+    /// (identical over 60 DT updates, BENCHMARKS.md), and where it grows the start catches up
+    /// by one contraction per update. On the DT the backtracks drop from ≈ 14 to ≈ 1 per update.
     pub adaptive_start: bool,
     /// Clip each coordinate of the direction to ±this value, as in Sophia (off by default).
     pub clip: Option<f64>,

@@ -200,8 +200,9 @@ pub struct OptimConfig {
     /// convergence benchmark; false = the paper's rule).
     pub trpo_initial_step: bool,
     /// Option, with `trpo_initial_step`: start each line search one contraction above the
-    /// fraction of the TRPO step accepted the time before (default on: same steps, ≈ 1
-    /// backtrack instead of ≈ 14; false = start at the trust-region boundary every time).
+    /// fraction of the TRPO step accepted the time before (default on: the same steps in the
+    /// runs measured, ≈ 1 backtrack instead of ≈ 14; false = start at the trust-region
+    /// boundary every time).
     pub adaptive_start: bool,
     /// Option: clip each direction coordinate to ±clip; 0 = off (the paper).
     pub clip: f64,
