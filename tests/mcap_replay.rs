@@ -59,9 +59,9 @@ fn floats(v: &Value) -> Vec<f64> {
 fn replay(task_name: &str, policy: PolicyKind, seconds: f64) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    let task = build_task(task_name, 4, seconds, None, None).unwrap();
+    let task = std::sync::Arc::new(build_task(task_name, 4, seconds, None, None).unwrap());
     let meta = RunMeta { command: "sim".into(), task: task_name.into(), seed: 4, config: serde_json::json!({}) };
-    let mut log = RunLog::create(&path, &task, &meta).unwrap();
+    let mut log = RunLog::create(&path, task.as_ref(), &meta).unwrap();
     let metrics = simulate(&task, 4, policy, Some(&mut log)).unwrap();
     log.finish().unwrap();
     assert!(
@@ -109,4 +109,11 @@ fn flat_random_policy_log_replays_bit_for_bit() {
 #[test]
 fn uneven_stand_log_replays_bit_for_bit() {
     replay("uneven", PolicyKind::Stand, 1.0);
+}
+
+/// The crawl reads the state (and runs `mj_forward` on it) before every action; the log must
+/// still replay exactly.
+#[test]
+fn incline_force_crawl_log_replays_bit_for_bit() {
+    replay("incline", PolicyKind::ForceCrawl, 1.0);
 }

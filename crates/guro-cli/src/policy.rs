@@ -1,13 +1,16 @@
 //! Scripted policies for the plain simulation (`guro sim --policy`).
 
+use std::sync::Arc;
+
 use clap::ValueEnum;
-use guro_sim::SimRng;
+use guro_mpc::crawl::{CrawlConfig, ForceCrawl};
+use guro_sim::{Data, LocomotionTask, SimRng};
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-/// A scripted open-loop policy.
+/// A scripted policy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
     /// Action 0: the servos hold the standing pose.
     Stand,
@@ -15,6 +18,9 @@ pub enum PolicyKind {
     Zero,
     /// Uniform random actions in [−1, 1], drawn from the seed.
     Random,
+    /// The contact-force crawl of `guro_mpc::crawl` with its default settings: climbs the
+    /// μ 0.3 incline at about 0.085 m/s.
+    ForceCrawl,
 }
 
 /// A running scripted policy.
@@ -22,15 +28,22 @@ pub enum PolicyKind {
 pub struct Policy {
     kind: PolicyKind,
     rng: SimRng,
+    crawl: Option<ForceCrawl>,
 }
 
 impl Policy {
-    /// A policy of `kind` whose random stream (if any) comes from `seed`.
-    #[must_use]
-    pub fn new(kind: PolicyKind, seed: u64) -> Self {
+    /// A policy of `kind` for `task` whose random stream (if any) comes from `seed`.
+    ///
+    /// # Errors
+    /// The crawl refuses a robot model without the AlienGo's bodies or position servos.
+    pub fn new(kind: PolicyKind, seed: u64, task: &Arc<LocomotionTask>) -> Result<Self, guro_mpc::MpcError> {
         let mut rng = SimRng::seed_from_u64(seed);
         rng.set_stream(u64::MAX);
-        Self { kind, rng }
+        let crawl = match kind {
+            PolicyKind::ForceCrawl => Some(ForceCrawl::new(Arc::clone(task), CrawlConfig::default())?),
+            _ => None,
+        };
+        Ok(Self { kind, rng, crawl })
     }
 
     /// Which policy this is.
@@ -39,11 +52,13 @@ impl Policy {
         self.kind
     }
 
-    /// Writes the next action into `out`.
-    pub fn act(&mut self, out: &mut [f64]) {
-        match self.kind {
-            PolicyKind::Stand | PolicyKind::Zero => out.iter_mut().for_each(|a| *a = 0.0),
-            PolicyKind::Random => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
+    /// Writes the next action for the state in `data` into `out`. (Only the crawl reads the
+    /// state; it runs `mj_forward` on it, which changes no state.)
+    pub fn act(&mut self, data: &mut Data, out: &mut [f64]) {
+        match (self.kind, self.crawl.as_mut()) {
+            (PolicyKind::ForceCrawl, Some(crawl)) => crawl.act(data, out),
+            (PolicyKind::Random, _) => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
+            _ => out.iter_mut().for_each(|a| *a = 0.0),
         }
     }
 }

@@ -30,15 +30,9 @@ fn main() {
         let d = w.data();
         let clearance = task.foot_clearance(d);
         let mut line = String::new();
+        let forces = task.foot_contact_forces(d);
         for (k, &g) in feet.iter().enumerate() {
-            let (mut n, mut t) = (0.0, 0.0);
-            for (i, c) in d.contact().iter().enumerate() {
-                if c.geom[0] as usize == g || c.geom[1] as usize == g {
-                    let f = d.contact_force(i);
-                    n += f[0];
-                    t += (f[1] * f[1] + f[2] * f[2]).sqrt();
-                }
-            }
+            let (n, t) = forces[k];
             let v = d.object_velocity(guro_sim::mujoco_rs::prelude::MjtObjBase::mjOBJ_GEOM, g, false);
             let sp = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt();
             line += &format!(

@@ -9,6 +9,10 @@
 //! (the negative reward) plus its terminal cost. See [`mppi`] for the algorithm and
 //! [`MppiConfig`] for the settings and defaults.
 //!
+//! [`crawl`] holds a hand-written contact-force crawl for the AlienGo. It is not a planner. It
+//! is the controller that shows the μ 0.3 incline can be climbed in this model, slowly, where
+//! sampling joint targets does not find a way up.
+//!
 //! # Example
 //! ```
 //! use guro_mpc::{Mppi, MppiConfig};
@@ -26,10 +30,12 @@
 #![warn(missing_docs)]
 
 mod config;
+pub mod crawl;
 pub mod mppi;
 pub mod spline;
 
 pub use config::{Interpolation, MppiConfig};
+pub use crawl::{CrawlConfig, ForceCrawl};
 pub use mppi::{IterationStats, Mppi, Plan, PlanTimings};
 
 /// Errors of the planner.
@@ -43,6 +49,9 @@ pub enum MpcError {
         /// What was expected.
         expected: String,
     },
+    /// The robot model does not fit a controller (a missing body, an actuator of another kind).
+    #[error("robot model: {0}")]
+    Robot(String),
     /// An input has the wrong length.
     #[error("{name} has length {got}, expected {expected}")]
     Shape {

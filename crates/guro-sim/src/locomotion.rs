@@ -651,6 +651,38 @@ impl LocomotionTask {
         out
     }
 
+    /// Contact force on each foot, [`crate::robot::LEGS`] order: (normal N, tangential |F_t|)
+    /// in newtons, summed over the foot's contacts. A foot slides when |F_t| / N reaches the
+    /// friction coefficient.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::{make_task, Task, World};
+    /// let task = make_task("flat", 0)?;
+    /// let mut world = World::new(task.as_ref(), 0, 0);
+    /// for _ in 0..25 {
+    ///     world.step_no_reset(task.as_ref(), &[0.0; 12]);
+    /// }
+    /// let forces = task.foot_contact_forces(world.data());
+    /// let weight: f64 = forces.iter().map(|(n, _)| n).sum();
+    /// assert!(weight > 150.0 && weight < 320.0, "{weight}"); // ≈ 23 kg standing
+    /// # Ok::<(), guro_sim::SimError>(())
+    /// ```
+    #[must_use]
+    pub fn foot_contact_forces(&self, data: &Data) -> [(f64, f64); 4] {
+        let mut out = [(0.0, 0.0); 4];
+        for (k, &g) in self.idx.foot_geoms.iter().enumerate() {
+            for (i, c) in data.contact().iter().enumerate() {
+                if c.geom[0] as usize == g || c.geom[1] as usize == g {
+                    let f = data.contact_force(i);
+                    out[k].0 += f[0];
+                    out[k].1 += (f[1] * f[1] + f[2] * f[2]).sqrt();
+                }
+            }
+        }
+        out
+    }
+
     /// Σ over feet within 1 cm of the ground of their horizontal speed² ((m/s)²).
     #[must_use]
     pub fn foot_slip(&self, data: &Data) -> f64 {

@@ -81,7 +81,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         None => None,
     };
     let start = Instant::now();
-    let metrics = simulate(task.as_ref(), ep.seed, args.policy, log.as_mut())?;
+    let metrics = simulate(&task, ep.seed, args.policy, log.as_mut())?;
     let wall_s = start.elapsed().as_secs_f64();
     let log_path = match log {
         Some(l) => Some(l.finish()?.display().to_string()),
@@ -120,24 +120,24 @@ pub fn run(args: &SimArgs) -> Result<()> {
 /// # Errors
 /// Log write errors.
 pub fn simulate(
-    task: &LocomotionTask,
+    task: &Arc<LocomotionTask>,
     seed: u64,
     policy: PolicyKind,
     mut log: Option<&mut RunLog>,
 ) -> Result<EpisodeMetrics> {
-    let mut world = World::new(task, seed, 0);
-    let mut policy = Policy::new(policy, seed);
+    let mut world = World::new(task.as_ref(), seed, 0);
+    let mut policy = Policy::new(policy, seed, task)?;
     let mut action = vec![0.0; task.act_dim()];
     let mut state = Vec::new();
     if let Some(l) = log.as_deref_mut() {
         l.log(0, Level::Info, &format!("guro sim: task {} seed {seed}", task.name()))?;
     }
     loop {
-        policy.act(&mut action);
+        policy.act(world.data_mut(), &mut action);
         if let Some(l) = log.as_deref_mut() {
-            l.control_step(task, &mut world, &action, &mut state)?;
+            l.control_step(task.as_ref(), &mut world, &action, &mut state)?;
         }
-        let out = world.step_no_reset(task, &action);
+        let out = world.step_no_reset(task.as_ref(), &action);
         if let Some(m) = out.finished {
             if let Some(l) = log.as_deref_mut() {
                 l.episode_end(

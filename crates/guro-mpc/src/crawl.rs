@@ -1,0 +1,669 @@
+//! A contact-force crawl for the AlienGo: a hand-written controller that climbs the 15°,
+//! μ 0.3 incline, where sampling joint targets (MPPI) only holds its ground.
+//!
+//! On a slope of angle s, a foot whose force is vertical has |F_t| / N = tan s, the least any
+//! foot can have. On the `incline` task that is 0.268, 89 % of μ = 0.3. What is left allows
+//! g(μ cos s − sin s) ≈ 0.3 m/s² of uphill acceleration, and only a little more sideways. The
+//! controller is built around that margin.
+//!
+//! * **Gait.** A crawl lifts one foot at a time, in the order RL, FL, RR, FR. Each foot owns a
+//!   quarter of the period and swings at its end, for [`CrawlConfig::swing_share`] of the
+//!   period. Before each lift the centre of mass
+//!   sways sideways over the three feet that stay down ([`sway_target`]). Along the slope it
+//!   keeps moving at the commanded speed, because accelerating uphill is what the cone forbids.
+//! * **Stance feet.** A PD law on the centre of mass and on the trunk orientation, plus
+//!   gravity, gives the wrench the feet must apply. Its accelerations are capped to what the
+//!   cone allows. [`ForceDistribution`] splits the wrench over the stance feet, keeping each
+//!   foot inside a pyramid inscribed in its cone. The foot forces f become joint torques
+//!   τ = bias − Jᵀf, with J the contact-point Jacobian. The torques are realised through the
+//!   position servos the action space drives: target = q + (τ + kv q̇) / kp.
+//! * **Swing feet.** A lifted path to a foothold vertically under the hip, half a stride
+//!   ahead, followed through the leg's inverse kinematics ([`guro_sim::leg`]).
+//!
+//! The controller acts in the same action space as MPPI and the DT: one action in [−1, 1]¹²
+//! per control step. It is AlienGo-specific (leg lengths, thigh offsets, leg order). Figures
+//! are in BENCHMARKS.md ("Incline: a contact-force crawl"). It climbs, but slowly: about
+//! 0.085 m/s, where the task commands 0.4 m/s.
+//!
+//! # Example
+//! ```
+//! use guro_mpc::crawl::{CrawlConfig, ForceCrawl};
+//! use guro_sim::{make_task, Task, World};
+//!
+//! let task = make_task("incline", 0)?;
+//! let mut crawl = ForceCrawl::new(task.clone(), CrawlConfig::default())?;
+//! let mut world = World::new(task.as_ref(), 0, 0);
+//! let mut action = vec![0.0; task.act_dim()];
+//! for _ in 0..10 {
+//!     crawl.act(world.data_mut(), &mut action);
+//!     world.step_no_reset(task.as_ref(), &action);
+//! }
+//! assert!(action.iter().all(|a| a.abs() <= 1.0));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use std::sync::Arc;
+
+use guro_sim::mujoco_rs::prelude::*;
+use guro_sim::robot::{HOME_POSE, LEGS, NUM_JOINTS};
+use guro_sim::{Data, LocomotionTask, Task, leg};
+use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::MpcError;
+
+/// Order in which the crawl lifts its feet: RL, FL, RR, FR (indices into [`LEGS`]).
+pub const CRAWL_ORDER: [usize; 4] = [3, 1, 2, 0];
+
+/// PD gains on the centre of mass (along the slope and sideways: 1/s², 1/s; along the normal)
+/// and on the trunk orientation (N m / rad, N m s / rad).
+const KP_TANGENT: f64 = 40.0;
+const KD_TANGENT: f64 = 12.0;
+const KP_NORMAL: f64 = 200.0;
+const KD_NORMAL: f64 = 25.0;
+const KP_TILT: f64 = 200.0;
+const KD_TILT: f64 = 15.0;
+/// Largest downhill acceleration asked for (m/s²).
+const MAX_ACCEL_DOWN: f64 = 0.3;
+/// Time constant of the sideways sway target (s).
+const SWAY_TAU: f64 = 0.1;
+/// Projected Gauss–Seidel sweeps per force distribution (warm-started).
+const SWEEPS: usize = 60;
+/// Weight on the horizontal part of the foot forces in the force distribution.
+const HORIZONTAL_WEIGHT: f64 = 1.0;
+
+/// Settings of [`ForceCrawl`]. The defaults are the values that climb the incline
+/// (BENCHMARKS.md, "Incline: a contact-force crawl").
+///
+/// # Example
+/// ```
+/// use guro_mpc::crawl::CrawlConfig;
+/// let c = CrawlConfig::default();
+/// assert_eq!((c.speed, c.period), (0.1, 2.5));
+/// assert!(c.validate().is_ok());
+/// assert!(CrawlConfig { friction_margin: 1.5, ..c }.validate().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CrawlConfig {
+    /// Speed along the task's forward direction (m/s). Default 0.1.
+    pub speed: f64,
+    /// Gait period: every foot steps once per period (s). Default 2.5.
+    pub period: f64,
+    /// Share of the period each swing takes. The rest of the foot's quarter period sways the
+    /// body. Default 0.06, at most 0.25.
+    pub swing_share: f64,
+    /// Swing-foot lift (m). Default 0.04.
+    pub swing_height: f64,
+    /// Share of the friction coefficient the planned foot forces may use. Default 0.99.
+    pub friction_margin: f64,
+    /// Edges of the pyramid inscribed in each friction cone. Default 16.
+    pub cone_edges: usize,
+    /// Largest uphill acceleration asked for (m/s²). Default 0.3 (the cone's limit on the
+    /// incline).
+    pub max_accel_up: f64,
+    /// Largest sideways acceleration asked for (m/s²). Default 0.3.
+    pub max_accel_side: f64,
+    /// Time standing still before the first step (s). Default 0.5.
+    pub start_delay: f64,
+}
+
+impl Default for CrawlConfig {
+    fn default() -> Self {
+        Self {
+            speed: 0.1,
+            period: 2.5,
+            swing_share: 0.06,
+            swing_height: 0.04,
+            friction_margin: 0.99,
+            cone_edges: 16,
+            max_accel_up: 0.3,
+            max_accel_side: 0.3,
+            start_delay: 0.5,
+        }
+    }
+}
+
+impl CrawlConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`MpcError::InvalidConfig`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), MpcError> {
+        let check = |field: &str, ok: bool, expected: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(MpcError::InvalidConfig { field: format!("crawl.{field}"), expected: expected.into() })
+            }
+        };
+        let finite = |x: f64| x.is_finite();
+        check("speed", finite(self.speed) && self.speed >= 0.0, "a finite speed ≥ 0")?;
+        check("period", finite(self.period) && self.period > 0.0, "a finite period > 0")?;
+        check(
+            "swing_share",
+            finite(self.swing_share) && self.swing_share > 0.0 && self.swing_share < 0.25,
+            "a share in (0, 0.25)",
+        )?;
+        check("swing_height", finite(self.swing_height) && self.swing_height >= 0.0, "a finite height ≥ 0")?;
+        check(
+            "friction_margin",
+            finite(self.friction_margin) && self.friction_margin > 0.0 && self.friction_margin <= 1.0,
+            "a share in (0, 1]",
+        )?;
+        check("cone_edges", self.cone_edges >= 3, "at least 3 edges")?;
+        check("max_accel_up", finite(self.max_accel_up) && self.max_accel_up >= 0.0, "a finite acceleration ≥ 0")?;
+        check(
+            "max_accel_side",
+            finite(self.max_accel_side) && self.max_accel_side >= 0.0,
+            "a finite acceleration ≥ 0",
+        )?;
+        check("start_delay", finite(self.start_delay) && self.start_delay >= 0.0, "a finite time ≥ 0")
+    }
+}
+
+/// Swing phase in [0, 1) of each leg (in [`LEGS`] order) at time `t` after the crawl started,
+/// `None` for a foot in stance. Leg `CRAWL_ORDER[i]` swings at the end of the i-th quarter of
+/// the period, for `swing_share` of the period.
+///
+/// # Example
+/// ```
+/// use guro_mpc::crawl::crawl_swing_phase;
+/// // RL (index 3) swings first, from 0.25 − 0.06 = 0.19 to 0.25 of the period
+/// assert!(crawl_swing_phase(0.2 * 4.0, 4.0, 0.06)[3].is_some());
+/// assert!(crawl_swing_phase(0.1 * 4.0, 4.0, 0.06).iter().all(Option::is_none));
+/// ```
+#[must_use]
+pub fn crawl_swing_phase(t: f64, period: f64, swing_share: f64) -> [Option<f64>; 4] {
+    let mut out = [None; 4];
+    if t < 0.0 {
+        return out;
+    }
+    let phase = (t / period).fract();
+    for (slot, &k) in CRAWL_ORDER.iter().enumerate() {
+        let lift = (slot + 1) as f64 / 4.0 - swing_share;
+        let p = phase - lift;
+        if (0.0..swing_share).contains(&p) {
+            out[k] = Some(p / swing_share);
+        }
+    }
+    out
+}
+
+/// Sideways (y) target for the centre of mass while foot `lifted` is, or is about to be, in the
+/// air. It is the middle of the support triangle of the other three feet, cut at the centre of
+/// mass's `x`, in the horizontal plane. There the vertical projection of the centre of mass has
+/// the most margin.
+///
+/// # Example
+/// ```
+/// use guro_mpc::crawl::sway_target;
+/// use nalgebra::Vector3;
+/// // feet FR, FL, RR, RL of a 0.48 × 0.28 m stance; RL lifted: sway towards the right (−y)
+/// let feet = [
+///     Vector3::new(0.24, -0.14, 0.0), Vector3::new(0.24, 0.14, 0.0),
+///     Vector3::new(-0.24, -0.14, 0.0), Vector3::new(-0.24, 0.14, 0.0),
+/// ];
+/// let y = sway_target(&feet, 3, 0.0);
+/// assert!((y + 0.07).abs() < 1e-12);
+/// ```
+#[must_use]
+pub fn sway_target(feet: &[Vector3<f64>; 4], lifted: usize, x: f64) -> f64 {
+    let tri: Vec<[f64; 2]> = (0..4).filter(|&k| k != lifted).map(|k| [feet[k][0], feet[k][1]]).collect();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..3 {
+        let (a, b) = (tri[i], tri[(i + 1) % 3]);
+        let xc = x.clamp(a[0].min(b[0]), a[0].max(b[0]));
+        let y = if (b[0] - a[0]).abs() < 1e-9 { a[1] } else { a[1] + (b[1] - a[1]) * (xc - a[0]) / (b[0] - a[0]) };
+        lo = lo.min(y);
+        hi = hi.max(y);
+    }
+    0.5 * (lo + hi)
+}
+
+/// Splits a wrench on the trunk over the stance feet, keeping every foot force inside its
+/// friction cone: the force distribution of a quadruped balance controller.
+///
+/// Each foot force is a non-negative combination of the edges of a pyramid inscribed in the
+/// cone (friction coefficient `mu` around the surface normal), so every result is inside the
+/// cone. Over those edge weights β ≥ 0 it minimises
+///
+/// |W (A G β − w)|² + h Σ |f_horizontal|² + ε |β|²
+///
+/// where w is the wrench (force, then moment about the centre of mass; world frame), A maps
+/// foot forces to it, moments weigh 10×, and h = 1 prefers vertical foot forces. On a slope
+/// those use the least of the cone, and the internal forces feet could push against each other
+/// with cost nothing in the wrench. It is solved by projected Gauss–Seidel, warm-started from
+/// the previous call's weights of the feet that stay down. The solver must converge: with 60
+/// cold sweeps the incline crawl stalled at 0.1 m/s, with a converged solve it climbs.
+///
+/// # Example
+/// ```
+/// use guro_mpc::crawl::ForceDistribution;
+/// use nalgebra::{DVector, Vector3};
+/// let feet = [
+///     (0, Vector3::new(0.24, -0.14, 0.0)), (1, Vector3::new(0.24, 0.14, 0.0)),
+///     (2, Vector3::new(-0.24, -0.14, 0.0)), (3, Vector3::new(-0.24, 0.14, 0.0)),
+/// ];
+/// let com = Vector3::new(0.0, 0.0, 0.4);
+/// let weight = DVector::from_vec(vec![0.0, 0.0, 230.0, 0.0, 0.0, 0.0]);
+/// let mut split = ForceDistribution::new(0.3, 16);
+/// let f = split.solve(&weight, &feet, &com, &Vector3::z());
+/// let total: f64 = f.iter().map(|f| f.z).sum();
+/// assert!((total - 230.0).abs() < 0.5);
+/// // every foot pushes almost straight up: no internal forces between the feet
+/// assert!(f.iter().all(|f| f.z > 0.0 && f.xy().norm() < 0.03 * f.z), "{f:?}");
+/// ```
+#[derive(Debug, Clone)]
+pub struct ForceDistribution {
+    mu: f64,
+    edges: usize,
+    /// Edge weights of each foot (by id) from the last call: the warm start.
+    last: Vec<Vec<f64>>,
+}
+
+impl ForceDistribution {
+    /// A distribution over pyramids of `edges` edges in cones of friction coefficient `mu`.
+    #[must_use]
+    pub fn new(mu: f64, edges: usize) -> Self {
+        Self { mu, edges, last: Vec::new() }
+    }
+
+    /// Foot forces (one per entry of `feet`, given as (foot id, position)) that best apply
+    /// `wrench` about `com` on a surface of normal `normal`. Foot ids index the warm start.
+    pub fn solve(
+        &mut self,
+        wrench: &DVector<f64>,
+        feet: &[(usize, Vector3<f64>)],
+        com: &Vector3<f64>,
+        normal: &Vector3<f64>,
+    ) -> Vec<Vector3<f64>> {
+        let (ns, edges) = (feet.len(), self.edges);
+        if ns == 0 {
+            return Vec::new();
+        }
+        // any unit tangent pair of the surface
+        let t1 = if normal.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let t1 = (t1 - normal * t1.dot(normal)).normalize();
+        let t2 = normal.cross(&t1);
+        // a: the wrench of each foot force; g: the pyramid edges of each foot
+        let mut a = DMatrix::<f64>::zeros(6, 3 * ns);
+        let mut g = DMatrix::<f64>::zeros(3 * ns, edges * ns);
+        let mut horizontal = DMatrix::<f64>::zeros(3 * ns, 3 * ns);
+        for (j, (_, foot)) in feet.iter().enumerate() {
+            a.view_mut((0, 3 * j), (3, 3)).copy_from(&Matrix3::identity());
+            a.view_mut((3, 3 * j), (3, 3)).copy_from(&(foot - com).cross_matrix());
+            horizontal[(3 * j, 3 * j)] = HORIZONTAL_WEIGHT;
+            horizontal[(3 * j + 1, 3 * j + 1)] = HORIZONTAL_WEIGHT;
+            for e in 0..edges {
+                let angle = e as f64 * std::f64::consts::TAU / edges as f64;
+                let dir = normal + (t1 * angle.cos() + t2 * angle.sin()) * self.mu;
+                g.view_mut((3 * j, edges * j + e), (3, 1)).copy_from(&dir);
+            }
+        }
+        let weights = DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 1.0, 1.0, 10.0, 10.0, 10.0]));
+        let ag = &a * &g;
+        let wag = &weights * &ag;
+        let mut h = ag.transpose() * &wag + g.transpose() * horizontal * &g;
+        let rhs = wag.transpose() * wrench;
+        let n = h.nrows();
+        for i in 0..n {
+            h[(i, i)] += 1e-4;
+        }
+        let mut beta: Vec<f64> = feet
+            .iter()
+            .flat_map(|&(id, _)| self.last.get(id).filter(|b| b.len() == edges).cloned().unwrap_or(vec![0.0; edges]))
+            .collect();
+        for _ in 0..SWEEPS {
+            for i in 0..n {
+                let r: f64 = (0..n).map(|k| h[(i, k)] * beta[k]).sum::<f64>() - rhs[i];
+                beta[i] = (beta[i] - r / h[(i, i)]).max(0.0);
+            }
+        }
+        let max_id = feet.iter().map(|&(id, _)| id).max().unwrap_or(0);
+        if self.last.len() <= max_id {
+            self.last.resize(max_id + 1, Vec::new());
+        }
+        self.last.iter_mut().for_each(Vec::clear);
+        for (j, &(id, _)) in feet.iter().enumerate() {
+            self.last[id] = beta[edges * j..edges * (j + 1)].to_vec();
+        }
+        let f = g * DVector::from_vec(beta);
+        (0..ns).map(|j| Vector3::new(f[3 * j], f[3 * j + 1], f[3 * j + 2])).collect()
+    }
+}
+
+/// The crawl controller, with the little state it keeps between commands. See the
+/// [module documentation](self).
+#[derive(Debug, Clone)]
+pub struct ForceCrawl {
+    task: Arc<LocomotionTask>,
+    config: CrawlConfig,
+    /// Servo stiffness and damping of each actuator.
+    kp: [f64; NUM_JOINTS],
+    kv: [f64; NUM_JOINTS],
+    /// Thigh-joint positions in the trunk frame, at hip angle 0.
+    thigh_offset: [Vector3<f64>; 4],
+    mass: f64,
+    /// Up the slope, the surface normal, and n × u (to the left).
+    up: Vector3<f64>,
+    normal: Vector3<f64>,
+    side: Vector3<f64>,
+    split: ForceDistribution,
+    state: CrawlState,
+}
+
+/// What the controller remembers: its targets and the swing it is in.
+#[derive(Debug, Clone, Default)]
+struct CrawlState {
+    /// Time of the first command, and of the last one.
+    start: Option<f64>,
+    last: f64,
+    /// Centre of mass and orientation at the first command: the targets start there (the
+    /// reset's random yaw is kept, since turning would cost friction).
+    com0: Vector3<f64>,
+    quat0: UnitQuaternion<f64>,
+    along: f64,
+    sideways: f64,
+    lift_from: [Vector3<f64>; 4],
+    touch_at: [Vector3<f64>; 4],
+    in_swing: [bool; 4],
+}
+
+impl ForceCrawl {
+    /// A crawl for `task` (a locomotion task on the embedded AlienGo or a robot with the same
+    /// element names).
+    ///
+    /// # Errors
+    /// [`MpcError::InvalidConfig`] for a bad setting, [`MpcError::Robot`] when the model lacks
+    /// a hip or thigh body or its actuators are not position servos.
+    pub fn new(task: Arc<LocomotionTask>, config: CrawlConfig) -> Result<Self, MpcError> {
+        config.validate()?;
+        let model = task.model();
+        let idx = task.robot();
+        let mut kp = [0.0; NUM_JOINTS];
+        let mut kv = [0.0; NUM_JOINTS];
+        for i in 0..NUM_JOINTS {
+            let a = idx.actuator[i];
+            kp[i] = model.actuator_gainprm()[a][0];
+            kv[i] = -model.actuator_biasprm()[a][2];
+            if !(kp[i] > 0.0 && (model.actuator_biasprm()[a][1] + kp[i]).abs() < 1e-9) {
+                return Err(MpcError::Robot(format!(
+                    "actuator {i} is not a position servo (gain {}, bias {:?})",
+                    kp[i],
+                    model.actuator_biasprm()[a]
+                )));
+            }
+        }
+        let body = |name: &str| {
+            model
+                .name_to_id(MjtObjBase::mjOBJ_BODY, name)
+                .ok_or_else(|| MpcError::Robot(format!("the model has no body named {name}")))
+        };
+        let mut thigh_offset = [Vector3::zeros(); 4];
+        for (k, leg) in LEGS.iter().enumerate() {
+            let hip = Vector3::from(model.body_pos()[body(&format!("{leg}_hip"))?]);
+            let thigh = Vector3::from(model.body_pos()[body(&format!("{leg}_thigh"))?]);
+            thigh_offset[k] = hip + thigh;
+        }
+        let up = Vector3::from(task.terrain().forward());
+        let normal = Vector3::from(task.terrain().start_normal());
+        Ok(Self {
+            mass: model.body_mass().iter().sum(),
+            kp,
+            kv,
+            thigh_offset,
+            up,
+            normal,
+            side: normal.cross(&up),
+            split: ForceDistribution::new(task.config().terrain.friction * config.friction_margin, config.cone_edges),
+            task,
+            config,
+            state: CrawlState::default(),
+        })
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn config(&self) -> &CrawlConfig {
+        &self.config
+    }
+
+    /// Starts over: the next command becomes the first (new targets, no swing in progress).
+    pub fn reset(&mut self) {
+        self.state = CrawlState::default();
+        self.split = ForceDistribution::new(self.split.mu, self.split.edges);
+    }
+
+    /// Writes the action for the state in `data` into `out` (12 values in [−1, 1]): the servo
+    /// targets of [`ForceCrawl::targets`] in the task's action scale, clipped to the action
+    /// space.
+    pub fn act(&mut self, data: &mut Data, out: &mut [f64]) {
+        let targets = self.targets(data);
+        let scale = self.task.config().action_scale;
+        for (o, (t, home)) in out.iter_mut().zip(targets.iter().zip(HOME_POSE)) {
+            *o = ((t - home) / scale).clamp(-1.0, 1.0);
+        }
+    }
+
+    /// Servo targets (rad, in joint order) for the state in `data` at its time `data.time()`.
+    ///
+    /// It runs `mj_forward` on `data` first, which changes no state, so that positions,
+    /// contacts and Jacobians match `qpos`. It can be called every physics step or every
+    /// control step; the torques it encodes assume the target is applied at once.
+    pub fn targets(&mut self, data: &mut Data) -> [f64; NUM_JOINTS] {
+        data.forward();
+        let d: &Data = data;
+        let cfg = &self.config;
+        let (up, normal, side) = (self.up, self.normal, self.side);
+        let task = self.task.as_ref();
+        let idx = task.robot();
+        let model = task.model();
+        let nv = model.nv() as usize;
+        let t = d.time();
+        let st = &mut self.state;
+        let first = st.start.is_none();
+        let t0 = *st.start.get_or_insert(t);
+        let dt = if first { 0.0 } else { t - st.last };
+        st.last = t;
+
+        let (qpos, qvel) = (d.qpos(), d.qvel());
+        let p = Vector3::new(qpos[0], qpos[1], qpos[2]);
+        let quat = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6]));
+        let rot = quat.to_rotation_matrix();
+        let v = Vector3::new(qvel[0], qvel[1], qvel[2]);
+        let omega = rot * Vector3::new(qvel[3], qvel[4], qvel[5]);
+        let com = Vector3::from(d.subtree_com()[idx.trunk_body]);
+        let feet: [Vector3<f64>; 4] = std::array::from_fn(|k| Vector3::from(d.geom_xpos()[idx.foot_geoms[k]]));
+        if first {
+            st.com0 = com;
+            st.quat0 = quat;
+        }
+        let walking = t - t0 - cfg.start_delay;
+        let swing = crawl_swing_phase(walking, cfg.period, cfg.swing_share);
+
+        // desired motion: along the slope at the commanded speed (ramped over 1 s), sideways
+        // over the support triangle of the current quarter period
+        let v_cmd = if walking > 0.0 { cfg.speed * walking.min(1.0) } else { 0.0 };
+        st.along += v_cmd * dt;
+        if walking > 0.0 {
+            let slot = (((walking / cfg.period).fract() * 4.0).floor() as usize).min(3);
+            let target = sway_target(&feet, CRAWL_ORDER[slot], com[0]) - st.com0.dot(&side);
+            st.sideways += (target - st.sideways) * (1.0 - (-dt / SWAY_TAU).exp());
+        }
+        let e = st.com0 + up * st.along + side * st.sideways - com;
+        let ev = up * v_cmd - v;
+        let accel = up * (KP_TANGENT * e.dot(&up) + KD_TANGENT * ev.dot(&up)).clamp(-MAX_ACCEL_DOWN, cfg.max_accel_up)
+            + side
+                * (KP_TANGENT * e.dot(&side) + KD_TANGENT * ev.dot(&side))
+                    .clamp(-cfg.max_accel_side, cfg.max_accel_side)
+            + normal * (KP_NORMAL * e.dot(&normal) + KD_NORMAL * ev.dot(&normal));
+        let gravity = -model.opt().gravity[2];
+        let force = self.mass * (Vector3::new(0.0, 0.0, gravity) + accel);
+        let moment = KP_TILT * (st.quat0 * quat.inverse()).scaled_axis() - KD_TILT * omega;
+        let wrench = DVector::from_iterator(6, force.iter().chain(moment.iter()).copied());
+
+        let stance: Vec<usize> = (0..4).filter(|&k| swing[k].is_none()).collect();
+        let stance_feet: Vec<(usize, Vector3<f64>)> = stance.iter().map(|&k| (k, feet[k])).collect();
+        let forces = self.split.solve(&wrench, &stance_feet, &com, &normal);
+
+        let mut targets = [0.0; NUM_JOINTS];
+        let bias = d.qfrc_bias();
+        for k in 0..4 {
+            if let Some(j) = stance.iter().position(|&x| x == k) {
+                // τ = bias − Jᵀ f, J at the contact point (the bottom of the foot sphere)
+                let contact = feet[k] - normal * idx.foot_radius;
+                let body = model.geom_bodyid()[idx.foot_geoms[k]] as usize;
+                let (jac, _) = d.jac(true, false, &[contact[0], contact[1], contact[2]], body);
+                for i in 0..3 {
+                    let joint = 3 * k + i;
+                    let dof = idx.joint_dof[joint];
+                    let jt_f: f64 = (0..3).map(|r| jac[r * nv + dof] * forces[j][r]).sum();
+                    let tau = bias[dof] - jt_f;
+                    targets[joint] = qpos[idx.joint_qpos[joint]] + (tau + self.kv[joint] * qvel[dof]) / self.kp[joint];
+                }
+                st.in_swing[k] = false;
+            } else {
+                let phase = swing[k].unwrap_or(0.0);
+                if !st.in_swing[k] {
+                    let hip = p + rot * self.thigh_offset[k];
+                    let mut foothold = hip + up * (0.5 * cfg.speed * cfg.period + 0.03 * (v.dot(&up) - v_cmd));
+                    foothold[2] = task.terrain().height(foothold[0], foothold[1]) + idx.foot_radius / normal[2] - 0.01;
+                    st.lift_from[k] = feet[k];
+                    st.touch_at[k] = foothold;
+                    st.in_swing[k] = true;
+                }
+                let smooth = phase * phase * (3.0 - 2.0 * phase);
+                let pos = st.lift_from[k]
+                    + (st.touch_at[k] - st.lift_from[k]) * smooth
+                    + normal * (cfg.swing_height * 4.0 * phase * (1.0 - phase));
+                let local = rot.inverse() * (pos - p) - self.thigh_offset[k];
+                let (thigh, calf) = leg::joint_angles(local[0], local[2]);
+                targets[3 * k..3 * k + 3].copy_from_slice(&[0.0, thigh, calf]);
+            }
+        }
+        for (i, t) in targets.iter_mut().enumerate() {
+            let [lo, hi] = idx.ctrl_range[i];
+            *t = t.clamp(lo, hi);
+        }
+        targets
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use guro_sim::{World, make_task};
+
+    #[test]
+    fn the_crawl_lifts_one_foot_at_a_time_and_each_once_per_period() {
+        let (period, share) = (4.0, 0.06);
+        let mut lifts = [0usize; 4];
+        let mut was = [false; 4];
+        for i in 0..4000 {
+            let t = i as f64 * 0.002;
+            let s = crawl_swing_phase(t, period, share);
+            assert!(s.iter().filter(|x| x.is_some()).count() <= 1, "two feet up at t = {t}");
+            for k in 0..4 {
+                if s[k].is_some() && !was[k] {
+                    lifts[k] += 1;
+                }
+                was[k] = s[k].is_some();
+            }
+        }
+        assert_eq!(lifts, [2, 2, 2, 2]);
+        assert!(crawl_swing_phase(-0.1, period, share).iter().all(Option::is_none));
+    }
+
+    #[test]
+    fn distributed_forces_stay_in_the_cone_even_when_the_wrench_asks_for_more() {
+        let n = Vector3::new(-(15f64.to_radians().sin()), 0.0, 15f64.to_radians().cos());
+        let feet = [
+            Vector3::new(0.24, -0.14, 0.0),
+            Vector3::new(0.24, 0.14, 0.0),
+            Vector3::new(-0.24, -0.14, 0.0),
+            Vector3::new(-0.24, 0.14, 0.0),
+        ];
+        let com = Vector3::new(0.0, 0.0, 0.4);
+        // weight plus a large sideways push: the cone cannot deliver it all
+        let wrench = DVector::from_vec(vec![0.0, 80.0, 230.0, 0.0, 0.0, 0.0]);
+        let mu = 0.3;
+        let feet: Vec<(usize, Vector3<f64>)> = feet.into_iter().enumerate().collect();
+        let f = ForceDistribution::new(mu, 16).solve(&wrench, &feet, &com, &n);
+        for fk in &f {
+            let fn_ = fk.dot(&n);
+            let ft = (fk - n * fn_).norm();
+            assert!(fn_ >= 0.0 && ft <= mu * fn_ + 1e-9, "force {fk:?} leaves the cone");
+        }
+        let total_z: f64 = f.iter().map(|f| f.z).sum();
+        assert!((total_z - 230.0).abs() < 10.0, "weight not carried: {total_z}");
+        // and a wrench the cone can deliver is delivered
+        let weight = DVector::from_vec(vec![0.0, 0.0, 230.0, 0.0, 0.0, 0.0]);
+        let f = ForceDistribution::new(mu, 16).solve(&weight, &feet, &com, &n);
+        let total: Vector3<f64> = f.iter().sum();
+        assert!((total - Vector3::new(0.0, 0.0, 230.0)).norm() < 1.0, "{total:?}");
+    }
+
+    #[test]
+    fn the_sway_target_lies_inside_the_support_triangle() {
+        let feet = [
+            Vector3::new(0.3, -0.14, 0.0),
+            Vector3::new(0.2, 0.15, 0.0),
+            Vector3::new(-0.25, -0.13, 0.0),
+            Vector3::new(-0.2, 0.14, 0.0),
+        ];
+        for lifted in 0..4 {
+            for x in [-0.1, 0.0, 0.1] {
+                let y = sway_target(&feet, lifted, x);
+                let others: Vec<usize> = (0..4).filter(|&k| k != lifted).collect();
+                let ymin = others.iter().map(|&k| feet[k].y).fold(f64::INFINITY, f64::min);
+                let ymax = others.iter().map(|&k| feet[k].y).fold(f64::NEG_INFINITY, f64::max);
+                assert!(y > ymin && y < ymax, "lifted {lifted} x {x}: {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_settings_and_robots_are_refused() {
+        let task = make_task("incline", 0).unwrap();
+        for bad in [
+            CrawlConfig { speed: f64::NAN, ..CrawlConfig::default() },
+            CrawlConfig { swing_share: 0.3, ..CrawlConfig::default() },
+            CrawlConfig { cone_edges: 2, ..CrawlConfig::default() },
+        ] {
+            let err = ForceCrawl::new(task.clone(), bad).unwrap_err().to_string();
+            assert!(err.contains("crawl."), "{err}");
+        }
+        let cfg: Result<CrawlConfig, _> = toml::from_str("speeed = 0.1");
+        assert!(cfg.is_err());
+
+        // a robot whose thigh body is named differently: the task builds, the crawl refuses it
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("robot.xml");
+        let xml = guro_sim::robot::ALIENGO_XML.replace(r#"<body name="FR_thigh""#, r#"<body name="FR_upper""#);
+        std::fs::write(&path, xml).unwrap();
+        let cfg = guro_sim::LocomotionConfig::preset("incline", 0).unwrap();
+        let task = Arc::new(LocomotionTask::new(cfg, &guro_sim::scene::RobotSource::File(path)).unwrap());
+        let err = ForceCrawl::new(task, CrawlConfig::default()).unwrap_err().to_string();
+        assert!(err.contains("FR_thigh"), "{err}");
+    }
+
+    /// The claim of this module, on the real task: the crawl climbs the μ 0.3 incline (a
+    /// standing robot slides down it), acting through the same action space as MPPI.
+    #[test]
+    fn the_crawl_climbs_the_low_friction_incline() {
+        let task = make_task("incline", 0).unwrap();
+        let mut crawl = ForceCrawl::new(task.clone(), CrawlConfig::default()).unwrap();
+        let mut world = World::new(task.as_ref(), 0, 0);
+        let start = task.progress(world.data());
+        let mut action = vec![0.0; task.act_dim()];
+        for step in 0..300 {
+            crawl.act(world.data_mut(), &mut action);
+            let out = world.step_no_reset(task.as_ref(), &action);
+            assert!(!out.done || out.truncated, "fell at control step {step}");
+        }
+        let climbed = task.progress(world.data()) - start;
+        // 5.5 s of walking at 0.1 m/s is 0.55 m
+        assert!(climbed > 0.3, "climbed only {climbed:.3} m");
+    }
+}
