@@ -23,6 +23,25 @@ pub enum PolicyKind {
     ForceCrawl,
 }
 
+impl PolicyKind {
+    /// The name on the command line and in JSON and logs (`stand`, `zero`, `random`,
+    /// `force-crawl`).
+    ///
+    /// # Example
+    /// ```
+    /// assert_eq!(guro_cli::policy::PolicyKind::ForceCrawl.name(), "force-crawl");
+    /// ```
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Stand => "stand",
+            PolicyKind::Zero => "zero",
+            PolicyKind::Random => "random",
+            PolicyKind::ForceCrawl => "force-crawl",
+        }
+    }
+}
+
 /// A running scripted policy.
 #[derive(Debug, Clone)]
 pub struct Policy {
@@ -59,6 +78,20 @@ impl Policy {
             (PolicyKind::ForceCrawl, Some(crawl)) => crawl.act(data, out),
             (PolicyKind::Random, _) => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
             _ => out.iter_mut().for_each(|a| *a = 0.0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_match_the_command_line_and_json() {
+        for kind in PolicyKind::value_variants() {
+            let cli = kind.to_possible_value().expect("no hidden variants");
+            assert_eq!(kind.name(), cli.get_name());
+            assert_eq!(serde_json::to_value(kind).unwrap(), kind.name());
         }
     }
 }

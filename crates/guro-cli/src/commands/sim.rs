@@ -89,9 +89,9 @@ pub fn run(args: &SimArgs) -> Result<()> {
     };
     let sim_seconds = metrics.length as f64 * task.ctrl_dt();
     let human = format!(
-        "{} | policy {:?} | {:.2} s simulated in {:.3} s\nreturn {:.3}  mean reward {:.4}  progress {:.3} m  success {}  fell {}  length {}{}",
+        "{} | policy {} | {:.2} s simulated in {:.3} s\nreturn {:.3}  mean reward {:.4}  progress {:.3} m  success {}  fell {}  length {}{}",
         task.name(),
-        args.policy,
+        args.policy.name(),
         sim_seconds,
         wall_s,
         metrics.return_,
@@ -144,7 +144,7 @@ pub fn simulate(
                     &world,
                     &m,
                     &mut state,
-                    json!({ "task": task.name(), "seed": seed, "policy": format!("{:?}", policy.kind()) }),
+                    json!({ "task": task.name(), "seed": seed, "policy": policy.kind().name() }),
                 )?;
             }
             return Ok(m);
