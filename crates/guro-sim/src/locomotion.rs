@@ -340,9 +340,10 @@ impl LocomotionConfig {
                 command: Command { vx: 0.4, ..Default::default() },
                 success_distance: 2.0,
                 height_scan: true,
-                // On μ 0.3 every stepping pattern slides (the margin over tan 15° is 12 %):
-                // no trot prior, and a stance-foot slip penalty that makes MPPI hold its ground
-                // instead of pushing its feet into a slide (BENCHMARKS.md).
+                // On μ 0.3 every open-loop stepping pattern slides (the margin over tan 15° is
+                // 12 %); only a force-controlled crawl (guro_mpc::crawl) steps without sliding.
+                // So: no trot prior, and a stance-foot slip penalty that makes MPPI hold its
+                // ground instead of pushing its feet into a slide (BENCHMARKS.md).
                 cost: CostWeights { foot_slip: 5.0, ..base.cost },
                 gait: GaitConfig { prior: GaitPrior::None, ..base.gait },
                 ..base
