@@ -24,21 +24,16 @@ pub enum PolicyKind {
 }
 
 impl PolicyKind {
-    /// The name on the command line and in JSON and logs (`stand`, `zero`, `random`,
-    /// `force-crawl`).
+    /// The name on the command line, as clap derives it, which is also the JSON name (`stand`,
+    /// `zero`, `random`, `force-crawl`).
     ///
     /// # Example
     /// ```
     /// assert_eq!(guro_cli::policy::PolicyKind::ForceCrawl.name(), "force-crawl");
     /// ```
     #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            PolicyKind::Stand => "stand",
-            PolicyKind::Zero => "zero",
-            PolicyKind::Random => "random",
-            PolicyKind::ForceCrawl => "force-crawl",
-        }
+    pub fn name(self) -> String {
+        self.to_possible_value().map_or_else(|| format!("{self:?}"), |v| v.get_name().to_string())
     }
 }
 
@@ -91,7 +86,7 @@ mod tests {
         for kind in PolicyKind::value_variants() {
             let cli = kind.to_possible_value().expect("no hidden variants");
             assert_eq!(kind.name(), cli.get_name());
-            assert_eq!(serde_json::to_value(kind).unwrap(), kind.name());
+            assert_eq!(serde_json::to_value(kind).unwrap(), kind.name().as_str());
         }
     }
 }

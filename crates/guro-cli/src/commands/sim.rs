@@ -118,7 +118,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
 /// One episode (until the time limit or a fall) of `policy`, logged to `log` if given.
 ///
 /// # Errors
-/// Log write errors.
+/// Log write errors; the crawl policy refusing a robot model without the AlienGo's bodies.
 pub fn simulate(
     task: &Arc<LocomotionTask>,
     seed: u64,

@@ -357,7 +357,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
     if rows.is_empty() {
         // nothing to plot yet
     } else if let Err(e) = draw_plots(&dir, &csv_path) {
-        tracing::warn!("no plots: {e:#}");
+        tracing::warn!("no plots: {}", crate::report::error_chain(&e));
     }
     Ok(TrainSummary {
         run_dir: dir.display().to_string(),
