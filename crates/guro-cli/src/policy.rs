@@ -19,7 +19,7 @@ pub enum PolicyKind {
     /// Uniform random actions in [−1, 1], drawn from the seed.
     Random,
     /// The contact-force crawl of `guro_mpc::crawl` with its default settings: climbs the
-    /// μ 0.3 incline at about 0.085 m/s.
+    /// μ 0.3 incline at about 0.09 m/s.
     ForceCrawl,
 }
 

@@ -8,7 +8,7 @@
 //! By default the crawl acts as MPPI and the DT do: one action per control step through
 //! `World::step_no_reset`, scored by the task. With `HOLD=n` it instead commands the servos
 //! directly every n physics steps (1 = every physics step, 5 = the control step). `EVERY=s`
-//! prints a trace line every s seconds of simulated time. `SWING_SHARE`, `SWING_HEIGHT`,
+//! prints a trace line every s seconds of simulated time. `SWING_SHARE`, `SWING_HEIGHT`, `SWAY`,
 //! `FRICTION_MARGIN`, `MAX_ACCEL_UP` and `MAX_ACCEL_SIDE` override those `CrawlConfig` fields.
 use std::sync::Arc;
 
@@ -36,6 +36,7 @@ fn main() {
         period,
         swing_share: env("SWING_SHARE", d.swing_share),
         swing_height: env("SWING_HEIGHT", d.swing_height),
+        sway: env("SWAY", d.sway),
         friction_margin: env("FRICTION_MARGIN", d.friction_margin),
         max_accel_up: env("MAX_ACCEL_UP", d.max_accel_up),
         max_accel_side: env("MAX_ACCEL_SIDE", d.max_accel_side),

@@ -8,22 +8,30 @@
 //!
 //! * **Gait.** A crawl lifts one foot at a time, in the order RL, FL, RR, FR. Each foot owns a
 //!   quarter of the period and swings at its end, for [`CrawlConfig::swing_share`] of the
-//!   period. Before each lift the centre of mass
-//!   sways sideways over the three feet that stay down ([`sway_target`]). Along the slope it
-//!   keeps moving at the commanded speed, because accelerating uphill is what the cone forbids.
+//!   period. Before each lift the centre of mass sways sideways, part of the way
+//!   ([`CrawlConfig::sway`]) to the middle of the three feet that stay down ([`sway_target`]).
+//!   A full sway is more than the cone allows: moving about 0.13 m sideways between two
+//!   swings, in under half a second, takes about 2 m/s², and the cone leaves about 1.2 m/s²
+//!   with no uphill acceleration at all. The short three-foot phases lean on the diagonal
+//!   pair instead. Along the slope the body keeps moving at the commanded speed, because
+//!   accelerating uphill is what the cone forbids.
 //! * **Stance feet.** A PD law on the centre of mass and on the trunk orientation, plus
 //!   gravity, gives the wrench the feet must apply. Its accelerations are capped to what the
 //!   cone allows. [`ForceDistribution`] splits the wrench over the stance feet, keeping each
 //!   foot inside a pyramid inscribed in its cone. The foot forces f become joint torques
-//!   τ = bias − Jᵀf, with J the contact-point Jacobian. The torques are realised through the
-//!   position servos the action space drives: target = q + (τ + kv q̇) / kp.
+//!   τ = bias − Jᵀf, with J the contact-point Jacobian, plus what cancels the joints' passive
+//!   damping and friction. The torques are realised through the position servos the action
+//!   space drives: target = q + (τ + kv q̇) / kp.
 //! * **Swing feet.** A lifted path to a foothold vertically under the hip, half a stride
 //!   ahead, followed through the leg's inverse kinematics ([`guro_sim::leg`]).
 //!
 //! The controller acts in the same action space as MPPI and the DT: one action in [−1, 1]¹²
-//! per control step. It is AlienGo-specific (leg lengths, thigh offsets, leg order). Figures
-//! are in BENCHMARKS.md ("Incline: a contact-force crawl"). It climbs, but slowly: about
-//! 0.085 m/s, where the task commands 0.4 m/s.
+//! per control step. It is AlienGo-specific in its leg lengths and leg order; gains, joint
+//! friction and thigh offsets are read from the model. Figures are in BENCHMARKS.md ("Incline:
+//! a contact-force crawl"). It climbs, but slowly: about 0.09 m/s, where the task commands
+//! 0.4 m/s. Faster commands do not climb faster. The stance forces, realised through stiff
+//! servos that hold each target for a control step, fall a few newtons short of a margin of
+//! about 5 N uphill.
 //!
 //! # Example
 //! ```
@@ -95,6 +103,10 @@ pub struct CrawlConfig {
     pub swing_share: f64,
     /// Swing-foot lift (m). Default 0.04.
     pub swing_height: f64,
+    /// How far the centre of mass sways towards the middle of the support triangle before
+    /// each lift ([`sway_target`]): 0 = not at all, 1 = all the way. Default 0.3. A full sway
+    /// asks for more sideways acceleration than the cone leaves (see the module docs).
+    pub sway: f64,
     /// Share of the friction coefficient the planned foot forces may use. Default 0.99.
     pub friction_margin: f64,
     /// Edges of the pyramid inscribed in each friction cone. Default 16.
@@ -115,6 +127,7 @@ impl Default for CrawlConfig {
             period: 2.5,
             swing_share: 0.06,
             swing_height: 0.04,
+            sway: 0.3,
             friction_margin: 0.99,
             cone_edges: 16,
             max_accel_up: 0.3,
@@ -146,6 +159,7 @@ impl CrawlConfig {
             "a share in (0, 0.25)",
         )?;
         check("swing_height", finite(self.swing_height) && self.swing_height >= 0.0, "a finite height ≥ 0")?;
+        check("sway", finite(self.sway) && (0.0..=1.0).contains(&self.sway), "a share in [0, 1]")?;
         check(
             "friction_margin",
             finite(self.friction_margin) && self.friction_margin > 0.0 && self.friction_margin <= 1.0,
@@ -192,8 +206,9 @@ pub fn crawl_swing_phase(t: f64, period: f64, swing_share: f64) -> [Option<f64>;
 
 /// Sideways (y) target for the centre of mass while foot `lifted` is, or is about to be, in the
 /// air. It is the middle of the support triangle of the other three feet, cut at the centre of
-/// mass's `x`, in the horizontal plane. There the vertical projection of the centre of mass has
-/// the most margin.
+/// mass's `x` (moved into the triangle's x range when it lies outside), in the horizontal
+/// plane. There the vertical projection of the centre of mass has the most margin. Only the
+/// edges the cut crosses bound it. [`ForceCrawl`] sways [`CrawlConfig::sway`] of the way there.
 ///
 /// # Example
 /// ```
@@ -210,13 +225,24 @@ pub fn crawl_swing_phase(t: f64, period: f64, swing_share: f64) -> [Option<f64>;
 #[must_use]
 pub fn sway_target(feet: &[Vector3<f64>; 4], lifted: usize, x: f64) -> f64 {
     let tri: Vec<[f64; 2]> = (0..4).filter(|&k| k != lifted).map(|k| [feet[k][0], feet[k][1]]).collect();
+    let (x_lo, x_hi) = tri.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v[0]), hi.max(v[0])));
+    let x = x.clamp(x_lo, x_hi);
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for i in 0..3 {
         let (a, b) = (tri[i], tri[(i + 1) % 3]);
-        let xc = x.clamp(a[0].min(b[0]), a[0].max(b[0]));
-        let y = if (b[0] - a[0]).abs() < 1e-9 { a[1] } else { a[1] + (b[1] - a[1]) * (xc - a[0]) / (b[0] - a[0]) };
-        lo = lo.min(y);
-        hi = hi.max(y);
+        // only the edges that the line at x crosses bound the cut
+        if x < a[0].min(b[0]) || x > a[0].max(b[0]) {
+            continue;
+        }
+        let ys = if (b[0] - a[0]).abs() < 1e-9 {
+            [a[1], b[1]]
+        } else {
+            [a[1] + (b[1] - a[1]) * (x - a[0]) / (b[0] - a[0]); 2]
+        };
+        for y in ys {
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
     }
     0.5 * (lo + hi)
 }
@@ -423,6 +449,14 @@ impl ForceCrawl {
         })
     }
 
+    /// Torque that cancels the joint's passive damping and dry friction at its current
+    /// velocity (−qfrc_passive, plus the friction loss with a 0.05 rad/s smoothing). Without it
+    /// the stance legs lose a few newtons of the thin uphill margin to the model's joint
+    /// friction (BENCHMARKS.md).
+    fn passive_compensation(model: &MjModel, d: &Data, dof: usize) -> f64 {
+        -d.qfrc_passive()[dof] + model.dof_frictionloss()[dof] * (d.qvel()[dof] / 0.05).tanh()
+    }
+
     /// The settings.
     #[must_use]
     pub fn config(&self) -> &CrawlConfig {
@@ -488,7 +522,7 @@ impl ForceCrawl {
         st.along += v_cmd * dt;
         if walking > 0.0 {
             let slot = (((walking / cfg.period).fract() * 4.0).floor() as usize).min(3);
-            let target = sway_target(&feet, CRAWL_ORDER[slot], com[0]) - st.com0.dot(&side);
+            let target = cfg.sway * (sway_target(&feet, CRAWL_ORDER[slot], com[0]) - st.com0.dot(&side));
             st.sideways += (target - st.sideways) * (1.0 - (-dt / SWAY_TAU).exp());
         }
         let e = st.com0 + up * st.along + side * st.sideways - com;
@@ -519,7 +553,7 @@ impl ForceCrawl {
                     let joint = 3 * k + i;
                     let dof = idx.joint_dof[joint];
                     let jt_f: f64 = (0..3).map(|r| jac[r * nv + dof] * forces[j][r]).sum();
-                    let tau = bias[dof] - jt_f;
+                    let tau = bias[dof] - jt_f + Self::passive_compensation(model, d, dof);
                     targets[joint] = qpos[idx.joint_qpos[joint]] + (tau + self.kv[joint] * qvel[dof]) / self.kp[joint];
                 }
                 st.in_swing[k] = false;
@@ -606,21 +640,42 @@ mod tests {
 
     #[test]
     fn the_sway_target_lies_inside_the_support_triangle() {
-        let feet = [
-            Vector3::new(0.3, -0.14, 0.0),
-            Vector3::new(0.2, 0.15, 0.0),
-            Vector3::new(-0.25, -0.13, 0.0),
-            Vector3::new(-0.2, 0.14, 0.0),
+        // a square stance, and the skewed one of a long stride (the front feet ahead of the
+        // centre of mass, where the front edge does not cross the cut)
+        let stances = [
+            [
+                Vector3::new(0.3, -0.14, 0.0),
+                Vector3::new(0.2, 0.15, 0.0),
+                Vector3::new(-0.25, -0.13, 0.0),
+                Vector3::new(-0.2, 0.14, 0.0),
+            ],
+            [
+                Vector3::new(0.21, -0.13, 0.0),
+                Vector3::new(0.36, 0.12, 0.0),
+                Vector3::new(-0.26, -0.12, 0.0),
+                Vector3::new(-0.15, 0.11, 0.0),
+            ],
         ];
-        for lifted in 0..4 {
-            for x in [-0.1, 0.0, 0.1] {
-                let y = sway_target(&feet, lifted, x);
-                let others: Vec<usize> = (0..4).filter(|&k| k != lifted).collect();
-                let ymin = others.iter().map(|&k| feet[k].y).fold(f64::INFINITY, f64::min);
-                let ymax = others.iter().map(|&k| feet[k].y).fold(f64::NEG_INFINITY, f64::max);
-                assert!(y > ymin && y < ymax, "lifted {lifted} x {x}: {y}");
+        // twice the signed area of (a, b, p): positive when p is left of a → b
+        let side =
+            |a: &Vector3<f64>, b: &Vector3<f64>, x: f64, y: f64| (b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x);
+        for feet in &stances {
+            for lifted in 0..4 {
+                let tri: Vec<&Vector3<f64>> = (0..4).filter(|&k| k != lifted).map(|k| &feet[k]).collect();
+                for x in [-0.1, -0.015, 0.0, 0.1] {
+                    let y = sway_target(feet, lifted, x);
+                    let s: Vec<f64> = (0..3).map(|i| side(tri[i], tri[(i + 1) % 3], x, y)).collect();
+                    let inside = s.iter().all(|&v| v > 0.0) || s.iter().all(|&v| v < 0.0);
+                    assert!(inside, "lifted {lifted} x {x}: y {y} is outside the triangle {tri:?}");
+                }
             }
         }
+        // the skewed stance, RR lifted, cut at x = −0.015: between the FR–RL diagonal and the
+        // FL–RL edge, not at FR's y (the front edge FR–FL lies ahead of the cut)
+        let feet = &stances[1];
+        let on = |a: &Vector3<f64>, b: &Vector3<f64>, x: f64| a.y + (b.y - a.y) * (x - a.x) / (b.x - a.x);
+        let want = 0.5 * (on(&feet[0], &feet[3], -0.015) + on(&feet[1], &feet[3], -0.015));
+        assert!((sway_target(feet, 2, -0.015) - want).abs() < 1e-12);
     }
 
     #[test]
