@@ -685,6 +685,7 @@ mod tests {
             CrawlConfig { speed: f64::NAN, ..CrawlConfig::default() },
             CrawlConfig { swing_share: 0.3, ..CrawlConfig::default() },
             CrawlConfig { cone_edges: 2, ..CrawlConfig::default() },
+            CrawlConfig { sway: 1.5, ..CrawlConfig::default() },
         ] {
             let err = ForceCrawl::new(task.clone(), bad).unwrap_err().to_string();
             assert!(err.contains("crawl."), "{err}");
