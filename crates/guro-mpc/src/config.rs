@@ -16,6 +16,33 @@ pub enum Interpolation {
     Cubic,
 }
 
+/// Friction cone of the planning model's contacts (MuJoCo's `opt.cone`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cone {
+    /// Pyramidal: four edges per contact, |f_t1| + |f_t2| ≤ μ f_n; the cheaper solve.
+    Pyramidal,
+    /// Elliptic: |f_t| ≤ μ f_n exactly (the simulation's own cone).
+    Elliptic,
+}
+
+impl Cone {
+    /// MuJoCo's value of `mjOption::cone` for this cone.
+    ///
+    /// # Example
+    /// ```
+    /// assert_eq!(guro_mpc::Cone::Pyramidal.mj_value(), 0);
+    /// assert_eq!(guro_mpc::Cone::Elliptic.mj_value(), 1);
+    /// ```
+    #[must_use]
+    pub fn mj_value(self) -> i32 {
+        match self {
+            Self::Pyramidal => 0,
+            Self::Elliptic => 1,
+        }
+    }
+}
+
 /// MPPI configuration, with each field's default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -54,6 +81,20 @@ pub struct MppiConfig {
     /// With 4 the contact forces are unconverged and MPPI optimises the planning model's errors
     /// (flat: mean reward −0.92 at 4, −0.39 at 10; BENCHMARKS.md).
     pub planner_solver_iterations: Option<usize>,
+    /// Friction cone of the planning model (default `None`: the model's own, elliptic for the
+    /// AlienGo). A pyramidal cone makes a plan about 1.25× cheaper again on flat ground and
+    /// plans about as well there and on uneven ground, but on the μ 0.3 incline every episode
+    /// falls: its |f_t1| + |f_t2| ≤ μ f_n is a square inside the friction circle, and standing
+    /// on the slope already takes 0.268 of the 0.3 (BENCHMARKS.md).
+    pub planner_cone: Option<Cone>,
+    /// Ratio of frictional to normal constraint impedance in the planning model (MuJoCo's
+    /// `opt.impratio`; default 1, MuJoCo's own default; `None`: the model's own, 100 for the
+    /// AlienGo). With 1 the planner's friction is softer than the simulation's, its contact
+    /// solve converges in fewer iterations, and a plan costs about 1.5× less on flat ground
+    /// (2× on uneven). Flat plans as well (mean reward per step −0.206 against −0.227 over
+    /// seeds 0–4, −0.227 against −0.217 on five held-out seeds), uneven better (−0.34 against
+    /// −0.44), and the incline holds as often (3 of 5 seeds; BENCHMARKS.md).
+    pub planner_impratio: Option<f64>,
     /// Weight w_r of a cost on the planned correction to the task's feedforward:
     /// w_r · Σ_t mean_j r_{t,j}² is added to every sample's cost when ranking the samples (not
     /// to the reported stage costs). Default 10; 0 turns it off. Without it the nominal
@@ -82,6 +123,8 @@ impl Default for MppiConfig {
             process_noise_on_qpos: false,
             planner_dt: Some(0.01),
             planner_solver_iterations: Some(10),
+            planner_cone: None,
+            planner_impratio: Some(1.0),
             residual_cost: 10.0,
             seed: 0,
         }
@@ -139,6 +182,11 @@ impl MppiConfig {
         }
         if self.planner_solver_iterations == Some(0) {
             return bad("planner_solver_iterations", "at least 1");
+        }
+        if let Some(r) = self.planner_impratio
+            && !(r.is_finite() && r > 0.0)
+        {
+            return bad("planner_impratio", "a finite ratio > 0");
         }
         Ok(())
     }

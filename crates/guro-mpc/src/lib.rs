@@ -34,7 +34,7 @@ pub mod crawl;
 pub mod mppi;
 pub mod spline;
 
-pub use config::{Interpolation, MppiConfig};
+pub use config::{Cone, Interpolation, MppiConfig};
 pub use crawl::{CrawlConfig, ForceCrawl};
 pub use mppi::{IterationStats, Mppi, Plan, PlanTimings};
 

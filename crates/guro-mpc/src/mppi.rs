@@ -185,13 +185,23 @@ impl Mppi {
             }
             None => (None, task.substeps()),
         };
-        let model = if model.is_some() || config.planner_solver_iterations.is_some() {
+        let model = if model.is_some()
+            || config.planner_solver_iterations.is_some()
+            || config.planner_cone.is_some()
+            || config.planner_impratio.is_some()
+        {
             let mut m = MjModel::clone(base);
             if let Some(dt) = model {
                 m.opt_mut().timestep = dt;
             }
             if let Some(it) = config.planner_solver_iterations {
                 m.opt_mut().iterations = it as i32;
+            }
+            if let Some(cone) = config.planner_cone {
+                m.opt_mut().cone = cone.mj_value();
+            }
+            if let Some(r) = config.planner_impratio {
+                m.opt_mut().impratio = r;
             }
             Arc::new(m)
         } else {

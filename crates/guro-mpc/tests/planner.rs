@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use guro_mpc::{Interpolation, Mppi, MppiConfig, spline};
+use guro_mpc::{Cone, Interpolation, Mppi, MppiConfig, spline};
 use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::{Data, SimRng, Task, make_task, new_data};
 
@@ -82,6 +82,8 @@ fn exact(process_noise: f64) -> MppiConfig {
         process_noise,
         planner_dt: None,
         planner_solver_iterations: None,
+        planner_cone: None,
+        planner_impratio: None,
         residual_cost: 0.0, // plain MPPI: these tasks have no feedforward to stay near
         ..Default::default()
     }
@@ -229,6 +231,8 @@ fn bad_settings_are_clear_errors() {
         (MppiConfig { process_noise: f64::INFINITY, ..Default::default() }, "process_noise"),
         (MppiConfig { iterations: 0, ..Default::default() }, "iterations"),
         (MppiConfig { planner_dt: Some(0.003), ..Default::default() }, "planner_dt"),
+        (MppiConfig { planner_impratio: Some(0.0), ..Default::default() }, "planner_impratio"),
+        (MppiConfig { planner_impratio: Some(f64::NAN), ..Default::default() }, "planner_impratio"),
         (MppiConfig { residual_cost: -1.0, ..Default::default() }, "residual_cost"),
         (MppiConfig { residual_cost: f64::NAN, ..Default::default() }, "residual_cost"),
     ];
@@ -363,4 +367,23 @@ fn the_residual_cost_keeps_the_plan_near_the_feedforward() {
     };
     let (free, held) = (correction(0.0), correction(50.0));
     assert!(held < 0.2 * free, "mean squared correction with w_r 50: {held}, without: {free}");
+}
+
+#[test]
+fn the_planning_model_takes_its_contact_settings_from_the_config() {
+    let task: Arc<dyn Task> = make_task("flat", 0).unwrap();
+    let sim = task.model().opt();
+    // the defaults: the model's cone with impratio 1 in the planner, the simulation untouched
+    let mppi = Mppi::new(task.clone(), MppiConfig::default()).unwrap();
+    let opt = mppi.model().opt();
+    assert_eq!((opt.cone, opt.impratio, opt.iterations, opt.timestep), (Cone::Elliptic.mj_value(), 1.0, 10, 0.01));
+    assert_eq!((sim.cone, sim.impratio, sim.timestep), (Cone::Elliptic.mj_value(), 100.0, 0.004));
+    // `None` keeps the model's own
+    let own = Mppi::new(task.clone(), MppiConfig { planner_cone: None, planner_impratio: None, ..Default::default() })
+        .unwrap();
+    assert_eq!((own.model().opt().cone, own.model().opt().impratio), (sim.cone, sim.impratio));
+    let pyramidal =
+        MppiConfig { planner_cone: Some(Cone::Pyramidal), planner_impratio: Some(30.0), ..Default::default() };
+    let mppi = Mppi::new(task, pyramidal).unwrap();
+    assert_eq!((mppi.model().opt().cone, mppi.model().opt().impratio), (Cone::Pyramidal.mj_value(), 30.0));
 }
