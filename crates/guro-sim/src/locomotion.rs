@@ -28,7 +28,8 @@
 //!
 //! with body-frame velocities v, ω; ψ the trunk's heading (yaw) away from the task direction
 //! (+x: up the slope, towards the stairs); h the trunk height over the terrain under it; g the
-//! projected gravity; z_f the clearance of each foot over the terrain and z_f* a periodic
+//! projected gravity; z_f the clearance of each foot over the terrain (over the highest point
+//! within `gait.clearance_lookahead` ahead of it, [`LocomotionTask::gait_clearance`]) and z_f* a periodic
 //! pattern ([`GaitConfig`]; default a trot: feet FR+RL and FL+RR alternate, each foot rises by
 //! `gait.amplitude` in a half-sine during the swing part of each cycle). Weights are in
 //! [`CostWeights`].
@@ -57,6 +58,9 @@ use crate::{Result, SimError};
 pub const TASK_NAMES: [&str; 4] = ["flat", "uneven", "stairs", "incline"];
 
 /// Height-scan grid (in the trunk's yaw frame).
+/// Terrain samples along [`GaitConfig::clearance_lookahead`], evenly spaced (closer than any
+/// tread, so no riser is skipped).
+const LOOKAHEAD_POINTS: usize = 4;
 const SCAN_X: [f64; 7] = [-0.3, -0.15, 0.0, 0.15, 0.3, 0.45, 0.6];
 const SCAN_Y: [f64; 3] = [-0.15, 0.0, 0.15];
 /// Number of height-scan values.
@@ -159,6 +163,12 @@ pub struct GaitConfig {
     pub offsets: [f64; 4],
     /// Swing foot clearance at mid-swing (m). Default 0.03.
     pub amplitude: f64,
+    /// How far ahead of each foot, along the task's forward direction, the gait term looks for
+    /// the terrain its clearance is measured from (m): the clearance is over the highest point
+    /// within this distance ([`LocomotionTask::gait_clearance`]). Default 0 (the terrain under
+    /// the foot); `stairs` uses 0.08, so a foot in front of a riser is asked to clear the
+    /// tread above it instead of being held down to the tread it is on (BENCHMARKS.md).
+    pub clearance_lookahead: f64,
     /// Feedforward stepping pattern ([`Task::prior_action`]) that MPPI plans corrections to.
     /// Default `trot`: with it MPPI walks faster and steadier on every task (BENCHMARKS.md).
     pub prior: GaitPrior,
@@ -169,6 +179,11 @@ pub struct GaitConfig {
     /// `trot` prior: foot lift at mid-swing in the hip frame (m). Default 0.06 (the servos lag,
     /// so the real clearance is about half).
     pub prior_swing_height: f64,
+    /// `trot` prior: factor on the stance sweep, which is otherwise exactly the commanded
+    /// speed times the stance time. Default 1; `stairs` uses 1.4: the servos lag, so the feet
+    /// travel less than they are commanded to, and on the stairs the gait fell behind the
+    /// 0.4 m/s that success needs (BENCHMARKS.md).
+    pub prior_stride_scale: f64,
     /// `trot` prior: fraction of the swing spent rising to full height (and, mirrored,
     /// descending): the lift is `prior_swing_height · min(1, sin(πs) / sin(π·rise))` over the
     /// swing phase s ∈ [0, 1]. Default 0.5 (a plain half-sine); smaller values give a flat-topped
@@ -183,10 +198,12 @@ impl Default for GaitConfig {
             duty: 0.75,
             offsets: [0.0, 0.5, 0.5, 0.0],
             amplitude: 0.03,
+            clearance_lookahead: 0.0,
             prior: GaitPrior::Trot,
             prior_calf: 0.6,
             prior_thigh: 0.3,
             prior_swing_height: 0.06,
+            prior_stride_scale: 1.0,
             prior_swing_rise: 0.5,
         }
     }
@@ -330,6 +347,16 @@ impl LocomotionConfig {
                     terrain,
                     command: Command { vx: 0.4, ..Default::default() },
                     height_scan: true,
+                    // the gait term measures clearance from the tread ahead, the feet swing
+                    // higher and the prior's stride is longer: the blind 6 cm / 3 cm trot
+                    // stubs its toes on the risers (BENCHMARKS.md, "stairs")
+                    gait: GaitConfig {
+                        clearance_lookahead: 0.08,
+                        amplitude: 0.06,
+                        prior_swing_height: 0.12,
+                        prior_stride_scale: 1.4,
+                        ..base.gait
+                    },
                     ..base
                 }
             }
@@ -395,6 +422,7 @@ impl LocomotionConfig {
             ("cost.gait", c.gait),
             ("cost.fall", c.fall),
             ("gait.amplitude", self.gait.amplitude),
+            ("gait.clearance_lookahead", self.gait.clearance_lookahead),
             ("gait.prior_calf", self.gait.prior_calf),
             ("gait.prior_thigh", self.gait.prior_thigh),
             ("gait.prior_swing_height", self.gait.prior_swing_height),
@@ -406,6 +434,7 @@ impl LocomotionConfig {
             nonneg(k, v)?;
         }
         pos("gait.frequency", self.gait.frequency)?;
+        pos("gait.prior_stride_scale", self.gait.prior_stride_scale)?;
         if !(self.gait.prior_swing_rise > 0.0 && self.gait.prior_swing_rise <= 0.5) {
             return Err(bad("gait.prior_swing_rise", "a fraction in (0, 0.5]"));
         }
@@ -606,14 +635,14 @@ impl LocomotionTask {
     /// Foot targets (x, z) of the `trot` prior in each thigh-joint frame at time `t` (m),
     /// [`crate::robot::LEGS`] order: around the standing pose's foot position (moved under the
     /// hip along gravity on a slope), the stance foot moves back linearly over one stride
-    /// L = v_x* · duty / frequency and the swing foot returns on a smooth arc
+    /// L = v_x* · duty / frequency · `prior_stride_scale` and the swing foot returns on a smooth arc
     /// `prior_swing_height` high. The pattern is blind: it ignores the terrain's relief
     /// (MPPI's corrections handle it).
     #[must_use]
     pub fn trot_feet(&self, t: f64) -> [(f64, f64); 4] {
         use std::f64::consts::PI;
         let g = &self.config.gait;
-        let stride = self.config.command.vx * g.duty / g.frequency;
+        let stride = self.config.command.vx * g.duty / g.frequency * g.prior_stride_scale;
         // On a slope (trunk parallel to it) the neutral feet sit under the hips along gravity,
         // so that the legs push vertically: back by the leg length × tan(slope).
         let f = self.terrain.forward();
@@ -648,6 +677,42 @@ impl LocomotionTask {
         for (k, &g) in self.idx.foot_geoms.iter().enumerate() {
             let p = xpos[g];
             out[k] = p[2] - self.terrain.height(p[0], p[1]) - self.idx.foot_radius;
+        }
+        out
+    }
+
+    /// Clearance of each foot sphere over the highest terrain between the point under it and
+    /// `gait.clearance_lookahead` ahead of it along the task's forward direction (m),
+    /// [`crate::robot::LEGS`] order; the gait term tracks it. With no lookahead it is
+    /// [`Self::foot_clearance`].
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::{make_task, World};
+    /// let task = make_task("stairs", 0)?; // looks 8 cm ahead
+    /// let world = World::new(task.as_ref(), 0, 0);
+    /// let (under, ahead) = (task.foot_clearance(world.data()), task.gait_clearance(world.data()));
+    /// // a metre before the first riser the two agree
+    /// assert!(under.iter().zip(&ahead).all(|(u, a)| (u - a).abs() < 1e-12));
+    /// # Ok::<(), guro_sim::SimError>(())
+    /// ```
+    #[must_use]
+    pub fn gait_clearance(&self, data: &Data) -> [f64; 4] {
+        let look = self.config.gait.clearance_lookahead;
+        if look <= 0.0 {
+            return self.foot_clearance(data);
+        }
+        let (xpos, f) = (data.geom_xpos(), self.terrain.forward());
+        let n = f[0].hypot(f[1]).max(1e-12);
+        let (fx, fy) = (f[0] / n, f[1] / n);
+        let mut out = [0.0; 4];
+        for (k, &g) in self.idx.foot_geoms.iter().enumerate() {
+            let p = xpos[g];
+            let highest = (1..=LOOKAHEAD_POINTS)
+                .map(|i| look * i as f64 / LOOKAHEAD_POINTS as f64)
+                .map(|d| self.terrain.height(p[0] + d * fx, p[1] + d * fy))
+                .fold(self.terrain.height(p[0], p[1]), f64::max);
+            out[k] = p[2] - highest - self.idx.foot_radius;
         }
         out
     }
@@ -738,7 +803,7 @@ impl LocomotionTask {
         let action_rate = action.iter().zip(last_action).map(|(a, b)| (a - b).powi(2)).sum();
         let gait = if self.config.cost.gait > 0.0 {
             let target = self.gait_targets(data.time());
-            let clearance = self.foot_clearance(data);
+            let clearance = self.gait_clearance(data);
             (0..4).map(|k| (clearance[k] - target[k]).powi(2)).sum()
         } else {
             0.0

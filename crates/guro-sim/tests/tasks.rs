@@ -248,3 +248,28 @@ fn observation_carries_the_gait_clock() {
     // the height scan follows it
     assert!(obs[50..].iter().all(|h| h.abs() <= 1.0));
 }
+
+#[test]
+fn the_gait_clearance_looks_ahead_over_the_next_riser() {
+    // stairs look 8 cm ahead: move the robot so its front-right foot is 4 cm before the first
+    // riser; its gait clearance is then measured from the tread above, the rear feet's not
+    let task = make_task("stairs", 0).unwrap();
+    assert_eq!(task.config().gait.clearance_lookahead, 0.08);
+    let mut w = World::new(task.as_ref(), 0, 0);
+    let fr = task.robot().foot_geoms[0];
+    let riser = task.config().terrain.first_step;
+    let dx = riser - 0.04 - w.data().geom_xpos()[fr][0];
+    w.data_mut().qpos_mut()[0] += dx;
+    w.data_mut().forward();
+    let (under, ahead) = (task.foot_clearance(w.data()), task.gait_clearance(w.data()));
+    let step = task.config().terrain.riser;
+    assert!((under[0] - ahead[0] - step).abs() < 1e-12, "FR: under {} ahead {}", under[0], ahead[0]);
+    for k in [2, 3] {
+        assert_eq!(under[k], ahead[k], "rear foot {k}");
+    }
+    // with no lookahead the gait term measures from the terrain under the foot
+    let mut cfg = task.config().clone();
+    cfg.gait.clearance_lookahead = 0.0;
+    let blind = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap();
+    assert_eq!(blind.gait_clearance(w.data()), under);
+}
