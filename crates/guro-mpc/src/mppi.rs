@@ -171,7 +171,7 @@ impl Mppi {
         config.knots = config.knots.min(config.horizon);
         let base = task.model();
         let ctrl_dt = task.ctrl_dt();
-        let (model, substeps) = match config.planner_dt {
+        let (planner_dt, substeps) = match config.planner_dt {
             Some(dt) => {
                 let ratio = ctrl_dt / dt;
                 let n = ratio.round();
@@ -185,28 +185,22 @@ impl Mppi {
             }
             None => (None, task.substeps()),
         };
-        let model = if model.is_some()
-            || config.planner_solver_iterations.is_some()
-            || config.planner_cone.is_some()
-            || config.planner_impratio.is_some()
-        {
-            let mut m = MjModel::clone(base);
-            if let Some(dt) = model {
-                m.opt_mut().timestep = dt;
-            }
-            if let Some(it) = config.planner_solver_iterations {
-                m.opt_mut().iterations = it as i32;
-            }
-            if let Some(cone) = config.planner_cone {
-                m.opt_mut().cone = cone.mj_value();
-            }
-            if let Some(r) = config.planner_impratio {
-                m.opt_mut().impratio = r;
-            }
-            Arc::new(m)
-        } else {
-            Arc::clone(base)
-        };
+        // the planning model: the task's, with each setting the config overrides
+        let mut m = MjModel::clone(base);
+        let opt = m.opt_mut();
+        if let Some(dt) = planner_dt {
+            opt.timestep = dt;
+        }
+        if let Some(it) = config.planner_solver_iterations {
+            opt.iterations = it as i32;
+        }
+        if let Some(cone) = config.planner_cone {
+            opt.cone = cone.mj_value();
+        }
+        if let Some(r) = config.planner_impratio {
+            opt.impratio = r;
+        }
+        let model = Arc::new(m);
         let (act_dim, obs_dim) = (task.act_dim(), task.obs_dim());
         let nstate = state::state_size(&model);
         let (k, t) = (config.samples, config.horizon);

@@ -672,13 +672,7 @@ impl LocomotionTask {
     /// Clearance of each foot sphere over the terrain under it (m), [`crate::robot::LEGS`] order.
     #[must_use]
     pub fn foot_clearance(&self, data: &Data) -> [f64; 4] {
-        let xpos = data.geom_xpos();
-        let mut out = [0.0; 4];
-        for (k, &g) in self.idx.foot_geoms.iter().enumerate() {
-            let p = xpos[g];
-            out[k] = p[2] - self.terrain.height(p[0], p[1]) - self.idx.foot_radius;
-        }
-        out
+        self.clearance_over_terrain(data, 0.0)
     }
 
     /// Clearance of each foot sphere over the highest terrain between the point under it and
@@ -698,17 +692,19 @@ impl LocomotionTask {
     /// ```
     #[must_use]
     pub fn gait_clearance(&self, data: &Data) -> [f64; 4] {
-        let look = self.config.gait.clearance_lookahead;
-        if look <= 0.0 {
-            return self.foot_clearance(data);
-        }
+        self.clearance_over_terrain(data, self.config.gait.clearance_lookahead)
+    }
+
+    /// Each foot sphere's clearance over the highest terrain from under it to `look` ahead.
+    fn clearance_over_terrain(&self, data: &Data, look: f64) -> [f64; 4] {
         let (xpos, f) = (data.geom_xpos(), self.terrain.forward());
         let n = f[0].hypot(f[1]).max(1e-12);
         let (fx, fy) = (f[0] / n, f[1] / n);
+        let points = if look > 0.0 { LOOKAHEAD_POINTS } else { 0 };
         let mut out = [0.0; 4];
         for (k, &g) in self.idx.foot_geoms.iter().enumerate() {
             let p = xpos[g];
-            let highest = (1..=LOOKAHEAD_POINTS)
+            let highest = (1..=points)
                 .map(|i| look * i as f64 / LOOKAHEAD_POINTS as f64)
                 .map(|d| self.terrain.height(p[0] + d * fx, p[1] + d * fy))
                 .fold(self.terrain.height(p[0], p[1]), f64::max);
