@@ -180,7 +180,7 @@ pub struct GaitConfig {
     /// so the real clearance is about half).
     pub prior_swing_height: f64,
     /// `trot` prior: factor on the stance sweep, which is otherwise exactly the commanded
-    /// speed times the stance time. Default 1; `stairs` uses 1.4: the servos lag, so the feet
+    /// speed times the stance time. Default 1; `stairs` uses 1.5: the servos lag, so the feet
     /// travel less than they are commanded to, and on the stairs the gait fell behind the
     /// 0.4 m/s that success needs (BENCHMARKS.md).
     pub prior_stride_scale: f64,
@@ -354,7 +354,7 @@ impl LocomotionConfig {
                         clearance_lookahead: 0.08,
                         amplitude: 0.06,
                         prior_swing_height: 0.12,
-                        prior_stride_scale: 1.4,
+                        prior_stride_scale: 1.5,
                         ..base.gait
                     },
                     ..base
