@@ -58,8 +58,8 @@ use crate::{Result, SimError};
 pub const TASK_NAMES: [&str; 4] = ["flat", "uneven", "stairs", "incline"];
 
 /// Height-scan grid (in the trunk's yaw frame).
-/// Terrain samples along [`GaitConfig::clearance_lookahead`], evenly spaced (closer than any
-/// tread, so no riser is skipped).
+/// Terrain samples along [`GaitConfig::clearance_lookahead`], evenly spaced: 2 cm apart at the
+/// stairs' 0.08 m, so no riser is skipped for lookaheads up to four times the shortest tread.
 const LOOKAHEAD_POINTS: usize = 4;
 const SCAN_X: [f64; 7] = [-0.3, -0.15, 0.0, 0.15, 0.3, 0.45, 0.6];
 const SCAN_Y: [f64; 3] = [-0.15, 0.0, 0.15];
