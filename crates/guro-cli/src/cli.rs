@@ -144,6 +144,10 @@ pub struct EpisodeArgs {
     /// weights, ...; see guro_sim::LocomotionConfig).
     #[arg(long, value_name = "FILE.toml")]
     pub task_config: Option<PathBuf>,
+    /// Use this robot MJCF instead of the embedded AlienGo (same element names), e.g. a copy
+    /// of assets/aliengo/aliengo.xml with other servo gains.
+    #[arg(long, value_name = "FILE.xml")]
+    pub robot: Option<PathBuf>,
 }
 
 /// `guro sim`.
@@ -158,9 +162,6 @@ pub struct SimArgs {
     /// Write an MCAP log (opens in Foxglove; replays exactly with MuJoCo 3.17).
     #[arg(long, value_name = "FILE.mcap")]
     pub log: Option<PathBuf>,
-    /// Use this robot MJCF instead of the embedded AlienGo (same element names).
-    #[arg(long, value_name = "FILE.xml")]
-    pub robot: Option<PathBuf>,
     /// Print a JSON object as the last line of stdout.
     #[arg(long)]
     pub json: bool,
@@ -172,7 +173,7 @@ pub enum BenchCommand {
     /// Worlds pipeline throughput against a bare mujoco-rs step() loop on the same model.
     Sim(BenchSimArgs),
     /// MPPI plan latency and sample-rollout throughput.
-    Mpc(BenchMpcArgs),
+    Mpc(Box<BenchMpcArgs>),
     /// Decision Transformer training-iteration and inference latency.
     Dt(BenchDtArgs),
     /// Convergence of the update rules (Riemannian and its options, Adam, SGD) on a synthetic
@@ -314,6 +315,9 @@ pub struct BenchMpcArgs {
     /// weights, ...; see guro_sim::LocomotionConfig).
     #[arg(long, value_name = "FILE.toml")]
     pub task_config: Option<PathBuf>,
+    /// Use this robot MJCF instead of the embedded AlienGo (same element names).
+    #[arg(long, value_name = "FILE.xml")]
+    pub robot: Option<PathBuf>,
     /// Planner settings.
     #[command(flatten)]
     pub mppi: MppiFlags,

@@ -107,6 +107,30 @@ fn malformed_robot_file_is_named_with_mujocos_message() {
 }
 
 #[test]
+fn mpc_plans_on_the_robot_file_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let same = dir.path().join("aliengo.xml");
+    std::fs::write(&same, guro_sim::robot::ALIENGO_XML).unwrap();
+    let soft = dir.path().join("aliengo-soft.xml");
+    let servo = r#"<position kp="200" kv="4"/>"#;
+    assert!(guro_sim::robot::ALIENGO_XML.contains(servo), "the servo default moved");
+    std::fs::write(&soft, guro_sim::robot::ALIENGO_XML.replace(servo, r#"<position kp="60" kv="2"/>"#)).unwrap();
+    let args = ["mpc", "--task", "flat", "--seconds", "0.2", "--samples", "4", "--horizon", "5", "--json"];
+    let with = |robot: &std::path::Path| {
+        last_json(&guro().args(args).arg("--robot").arg(robot).assert().success().get_output().stdout.clone())
+    };
+    let embedded = run_json(&args);
+    // a copy of the embedded model plans and steps exactly as the embedded one; softer servos do not
+    assert_eq!(with(&same)["return"], embedded["return"]);
+    assert_ne!(with(&soft)["return"], embedded["return"]);
+    let missing = dir.path().join("nope.xml");
+    for cmd in [&["mpc", "--task", "flat", "--seconds", "0.1"][..], &["bench", "mpc", "--steps", "1"][..]] {
+        let err = stderr_of_failure(guro().args(cmd).arg("--robot").arg(&missing));
+        assert!(err.contains("nope.xml"), "{err}");
+    }
+}
+
+#[test]
 fn bench_sim_reports_both_throughputs() {
     let v = run_json(&[
         "bench",

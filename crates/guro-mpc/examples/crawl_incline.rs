@@ -10,6 +10,8 @@
 //! directly every n physics steps (1 = every physics step, 5 = the control step). `EVERY=s`
 //! prints a trace line every s seconds of simulated time. `SWING_SHARE`, `SWING_HEIGHT`, `SWAY`,
 //! `FRICTION_MARGIN`, `MAX_ACCEL_UP` and `MAX_ACCEL_SIDE` override those `CrawlConfig` fields.
+//! `ROBOT=file.xml` loads that robot MJCF instead of the embedded AlienGo, for example a copy
+//! of `assets/aliengo/aliengo.xml` with softer servos.
 use std::sync::Arc;
 
 use guro_mpc::crawl::{CrawlConfig, ForceCrawl};
@@ -27,7 +29,16 @@ fn main() {
     let mut cfg = LocomotionConfig::preset("incline", 0).expect("incline is a preset");
     cfg.terrain.friction = friction;
     cfg.episode_seconds = seconds;
-    let task = Arc::new(LocomotionTask::new(cfg, &RobotSource::Embedded).expect("the embedded AlienGo compiles"));
+    let robot = std::env::var_os("ROBOT")
+        .filter(|p| !p.is_empty())
+        .map_or(RobotSource::Embedded, |p| RobotSource::File(p.into()));
+    let task = match LocomotionTask::new(cfg, &robot) {
+        Ok(t) => Arc::new(t),
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(2);
+        }
+    };
     // other settings from the environment, e.g. SWING_SHARE=0.08 MAX_ACCEL_SIDE=1
     let env = |name: &str, default: f64| std::env::var(name).ok().and_then(|s| s.parse().ok()).unwrap_or(default);
     let d = CrawlConfig::default();

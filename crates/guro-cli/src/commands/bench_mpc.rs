@@ -57,8 +57,13 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
     let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let cfg = mppi_config(&args.mppi, args.seed)?;
-    let task =
-        Arc::new(crate::commands::sim::build_task(&args.task, args.seed, 1e5, None, args.task_config.as_deref())?);
+    let task = Arc::new(crate::commands::sim::build_task(
+        &args.task,
+        args.seed,
+        1e5,
+        args.robot.as_deref(),
+        args.task_config.as_deref(),
+    )?);
     let report = pool.install(|| -> Result<BenchMpcReport> {
         let mut mppi = Mppi::new(task.clone(), cfg.clone())?;
         let mut world = World::new(task.as_ref(), args.seed, 0);

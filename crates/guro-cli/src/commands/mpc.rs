@@ -104,13 +104,24 @@ pub fn run(args: &MpcArgs) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let ep = &args.episode;
     let cfg = mppi_config(&args.mppi, ep.seed)?;
-    let task =
-        Arc::new(crate::commands::sim::build_task(&ep.task, ep.seed, ep.seconds, None, ep.task_config.as_deref())?);
+    let task = Arc::new(crate::commands::sim::build_task(
+        &ep.task,
+        ep.seed,
+        ep.seconds,
+        ep.robot.as_deref(),
+        ep.task_config.as_deref(),
+    )?);
     let meta = RunMeta {
         command: "mpc".into(),
         task: task.name().into(),
         seed: ep.seed,
-        config: json!({ "task": task.config(), "mppi": cfg, "seconds": ep.seconds, "threads": threads }),
+        config: json!({
+            "task": task.config(),
+            "mppi": cfg,
+            "seconds": ep.seconds,
+            "threads": threads,
+            "robot": crate::commands::sim::robot_label(ep.robot.as_deref()),
+        }),
     };
     let mut log = match &args.log {
         Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),

@@ -58,13 +58,18 @@ pub fn build_task(
     Ok(LocomotionTask::new(cfg, &source)?)
 }
 
+/// The robot a run used, as its config records it: the file's path, or the embedded AlienGo.
+pub fn robot_label(robot: Option<&std::path::Path>) -> String {
+    robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf())).label()
+}
+
 /// Runs `guro sim`.
 ///
 /// # Errors
 /// Bad task or robot, unwritable log path (checked before simulating), I/O errors.
 pub fn run(args: &SimArgs) -> Result<()> {
     let ep = &args.episode;
-    let mut task = build_task(&ep.task, ep.seed, ep.seconds, args.robot.as_deref(), ep.task_config.as_deref())?;
+    let mut task = build_task(&ep.task, ep.seed, ep.seconds, ep.robot.as_deref(), ep.task_config.as_deref())?;
     if args.policy == PolicyKind::Zero {
         let model = task.model_mut().context("model is shared")?;
         model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ACTUATION as i32;
@@ -74,7 +79,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         command: "sim".into(),
         task: task.name().into(),
         seed: ep.seed,
-        config: json!({ "task": task.config(), "policy": args.policy, "seconds": ep.seconds }),
+        config: json!({ "task": task.config(), "policy": args.policy, "seconds": ep.seconds, "robot": robot_label(ep.robot.as_deref()) }),
     };
     let mut log = match &args.log {
         Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),
