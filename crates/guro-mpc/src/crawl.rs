@@ -29,9 +29,12 @@
 //! per control step. It is AlienGo-specific in its leg lengths and leg order; gains, joint
 //! friction and thigh offsets are read from the model. Figures are in BENCHMARKS.md ("Incline:
 //! a contact-force crawl"). It climbs, but slowly: about 0.09 m/s, where the task commands
-//! 0.4 m/s. Faster commands do not climb faster. The stance forces, realised through stiff
-//! servos that hold each target for a control step, fall a few newtons short of a margin of
-//! about 5 N uphill.
+//! 0.4 m/s. Faster commands do not climb faster on the model's kp 200 servos. What limits
+//! them is mostly the swing legs: a stiff servo follows the fast swing closely, and its
+//! reaction and touchdown ask for more than the few newtons the cone leaves. Swing legs with
+//! the spring of a kp 60–100 servo climb 1.0–1.2 m in 10 s at 0.2 m/s, where the model's
+//! gains give 0.2 m. That is still short of the task's 2 m, and the reward is worse, so the
+//! swing uses the model's gains.
 //!
 //! # Example
 //! ```

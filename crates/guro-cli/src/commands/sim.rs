@@ -54,13 +54,17 @@ pub fn build_task(
         cfg = crate::config::overlay_file(&cfg, path)?;
     }
     cfg.episode_seconds = seconds;
-    let source = robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf()));
-    Ok(LocomotionTask::new(cfg, &source)?)
+    Ok(LocomotionTask::new(cfg, &robot_source(robot))?)
+}
+
+/// `--robot FILE.xml` if given, else the embedded AlienGo.
+fn robot_source(robot: Option<&std::path::Path>) -> RobotSource {
+    robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf()))
 }
 
 /// The robot a run used, as its config records it: the file's path, or the embedded AlienGo.
 pub fn robot_label(robot: Option<&std::path::Path>) -> String {
-    robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf())).label()
+    robot_source(robot).label()
 }
 
 /// Runs `guro sim`.
