@@ -3,8 +3,9 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use guro_cli::commands::sim::{build_task, simulate};
-use guro_cli::mcap_log::{RunLog, RunMeta};
+use guro_cli::commands::sim::simulate;
+use guro_train::build_task;
+use guro_log::{RunLog, RunMeta};
 use guro_cli::policy::PolicyKind;
 use guro_sim::Task;
 use guro_sim::mujoco_rs::prelude::*;

@@ -24,8 +24,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use burn::tensor::Device;
-use guro_cli::commands::sim::build_task;
-use guro_cli::train::{ActionSpace, EVAL_SEED_BASE};
+use guro_train::build_task;
+use guro_train::{ActionSpace, EVAL_SEED_BASE};
 use guro_dt::Actor;
 use guro_mpc::{Mppi, MppiConfig};
 use guro_sim::{Task, World};

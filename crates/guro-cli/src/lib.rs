@@ -1,8 +1,9 @@
 //! # guro-cli — the `guro` command
 //!
 //! A thin binary over the library crates: it parses arguments ([`cli`]), runs one command
-//! ([`commands`]), prints a human summary and, with `--json`, one JSON object as the last line
-//! of stdout ([`report`]), and writes self-contained MCAP logs for Foxglove ([`mcap_log`]).
+//! ([`commands`]) with the libraries (training in `guro-train`, MCAP logs in `guro-log`),
+//! shows progress ([`progress`]) and prints a human summary and, with `--json`, one JSON object
+//! as the last line of stdout ([`report`]).
 //!
 //! ```text
 //! guro tasks
@@ -19,12 +20,9 @@
 
 pub mod cli;
 pub mod commands;
-pub mod config;
-pub mod dt_objective;
-pub mod mcap_log;
 pub mod policy;
+pub mod progress;
 pub mod report;
-pub mod train;
 
 use cli::{BenchCommand, Cli, Command};
 

@@ -10,7 +10,7 @@ fn main() -> ExitCode {
     match guro_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("Error: {}", guro_cli::report::error_chain(&e));
+            eprintln!("Error: {}", guro_log::error_chain(e.as_ref()));
             ExitCode::FAILURE
         }
     }

@@ -56,29 +56,3 @@ pub fn route_mujoco_messages() {
     // SAFETY: called first thing in main, before any thread uses MuJoCo.
     unsafe { guro_sim::mujoco_rs::prelude::set_log_handler(mujoco_handler) };
 }
-
-/// The message of `error` and its causes, joined by ": ", leaving out a cause whose text the
-/// message already contains (library errors often quote their source).
-///
-/// # Example
-/// ```
-/// let io = std::io::Error::other("disk full");
-/// let e = anyhow::Error::new(io).context("cannot write run.csv: disk full");
-/// assert_eq!(guro_cli::report::error_chain(&e), "cannot write run.csv: disk full");
-/// let e = anyhow::anyhow!("no space").context("cannot write run.csv");
-/// assert_eq!(guro_cli::report::error_chain(&e), "cannot write run.csv: no space");
-/// ```
-#[must_use]
-pub fn error_chain(error: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in error.chain() {
-        let text = cause.to_string();
-        if out.is_empty() {
-            out = text;
-        } else if !out.contains(&text) {
-            out.push_str(": ");
-            out.push_str(&text);
-        }
-    }
-    out
-}

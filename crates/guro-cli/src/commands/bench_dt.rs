@@ -20,7 +20,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::BenchDtArgs;
-use crate::dt_objective::DtBatch;
+use guro_train::dt_objective::DtBatch;
 use crate::report::{self, median};
 
 /// What `guro bench dt --json` prints.
@@ -76,8 +76,8 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
     let mut params = 0;
     // the settings `guro train` runs with, and the Riemannian update with its line search
     // started at the trust-region boundary every time (`adaptive_start = false`)
-    let defaults = crate::train::OptimConfig::default();
-    let boundary = crate::train::OptimConfig { adaptive_start: false, ..defaults };
+    let defaults = guro_train::OptimConfig::default();
+    let boundary = guro_train::OptimConfig { adaptive_start: false, ..defaults };
     for (key, kind, o) in [
         ("riemannian", OptimizerKind::Riemannian, &defaults),
         ("riemannian_boundary_start", OptimizerKind::Riemannian, &boundary),

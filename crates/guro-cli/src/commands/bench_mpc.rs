@@ -57,7 +57,7 @@ pub fn run(args: &BenchMpcArgs) -> Result<()> {
     let threads = args.threads.map_or_else(rayon::current_num_threads, |t| t as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let cfg = mppi_config(&args.mppi, args.seed)?;
-    let task = Arc::new(crate::commands::sim::build_task(
+    let task = Arc::new(guro_train::build_task(
         &args.task,
         args.seed,
         1e5,

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::cli::BenchOptimArgs;
-use crate::dt_objective::DtBatch;
+use guro_train::dt_objective::DtBatch;
 use crate::report;
 
 const SD: usize = 48;
@@ -140,7 +140,7 @@ pub fn synthetic_trajectories(n: usize, len: usize, expert_seed: u64, data_seed:
 
 /// Runs one variant for `iterations` iterations.
 fn run_variant(v: &Variant, args: &BenchOptimArgs, cfg: &DecisionTransformerConfig) -> ConvergenceResult {
-    let expert = crate::train::mix(args.seed, 0x5EED, 0);
+    let expert = guro_train::mix(args.seed, 0x5EED, 0);
     let (train, held) =
         (synthetic_trajectories(64, 50, expert, args.seed), synthetic_trajectories(16, 50, expert, args.seed + 1));
     let plain = Device::flex();
@@ -151,7 +151,7 @@ fn run_variant(v: &Variant, args: &BenchOptimArgs, cfg: &DecisionTransformerConf
     let eval_window = sample_windows(&held, 256, cfg.context, 0.99, cfg.max_timestep, &mut rng, &device);
     let eval_batch = DtBatch::new(&model, eval_window.clone(), &mut rng);
     let initial_nll = eval_batch.nll(&model);
-    let dual = crate::train::OptimConfig::default().dual();
+    let dual = guro_train::OptimConfig::default().dual();
     let mut opt = Optimizer::new(v.kind, dual, v.metric, v.trust, v.lr);
     let (mut curve, mut times, mut accepted) = (vec![(0, initial_nll)], Vec::new(), 0usize);
     let (mut hit, mut hit_s, mut wall) = (None, None, 0.0);

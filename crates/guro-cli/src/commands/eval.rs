@@ -7,9 +7,9 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::EvalArgs;
-use crate::mcap_log::{RunLog, RunMeta};
+use guro_log::{RunLog, RunMeta};
 use crate::report;
-use crate::train::{ActionSpace, EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+use guro_train::{ActionSpace, EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 
 /// What `guro eval --json` prints.
 #[derive(Debug, Serialize)]
@@ -39,7 +39,7 @@ pub struct EvalReport {
 pub fn run(args: &EvalArgs) -> Result<()> {
     let path = if args.checkpoint.is_dir() { args.checkpoint.join("model.ckpt") } else { args.checkpoint.clone() };
     let task =
-        crate::commands::sim::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?;
+        guro_train::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?;
     let device = Device::flex();
     let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
     if meta.config.state_dim != task.obs_dim() || meta.config.act_dim != task.act_dim() {

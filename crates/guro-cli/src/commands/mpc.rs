@@ -10,7 +10,7 @@ use serde::Serialize;
 use serde_json::{Value, json};
 
 use crate::cli::{MpcArgs, MppiFlags};
-use crate::mcap_log::{Level, RunLog, RunMeta, ns};
+use guro_log::{Level, RunLog, RunMeta, ns};
 use crate::report::{self, median, percentile};
 
 /// What `guro mpc --json` prints.
@@ -57,7 +57,7 @@ pub struct MpcReport {
 /// Unreadable or malformed TOML (naming the file and key), invalid values.
 pub fn mppi_config(flags: &MppiFlags, seed: u64) -> Result<MppiConfig> {
     let mut cfg = match &flags.mpc_config {
-        Some(path) => crate::config::overlay_file(&MppiConfig::default(), path)?,
+        Some(path) => guro_train::overlay_file(&MppiConfig::default(), path)?,
         None => MppiConfig::default(),
     };
     cfg.seed = seed;
@@ -104,7 +104,7 @@ pub fn run(args: &MpcArgs) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let ep = &args.episode;
     let cfg = mppi_config(&args.mppi, ep.seed)?;
-    let task = Arc::new(crate::commands::sim::build_task(
+    let task = Arc::new(guro_train::build_task(
         &ep.task,
         ep.seed,
         ep.seconds,
@@ -120,7 +120,7 @@ pub fn run(args: &MpcArgs) -> Result<()> {
             "mppi": cfg,
             "seconds": ep.seconds,
             "threads": threads,
-            "robot": crate::commands::sim::robot_label(ep.robot.as_deref()),
+            "robot": guro_train::robot_source(ep.robot.as_deref()).label(),
         }),
     };
     let mut log = match &args.log {
@@ -193,7 +193,7 @@ pub fn drive(
     let mut state = Vec::new();
     let mut planner_steps = 0;
     if let Some(l) = log.as_deref_mut() {
-        l.add_topic("/mpc/plan", "guro.MpcPlan", &crate::mcap_log::schemas::object("guro.MpcPlan"))?;
+        l.add_topic("/mpc/plan", "guro.MpcPlan", &guro_log::schemas::object("guro.MpcPlan"))?;
         l.log(0, Level::Info, &format!("guro mpc: task {} seed {seed}", task.name()))?;
     }
     loop {
@@ -253,5 +253,6 @@ fn log_plan(l: &mut RunLog, t_ns: u64, plan: &Plan, step: usize) -> Result<()> {
                 }],
             }],
         }),
-    )
+    )?;
+    Ok(())
 }

@@ -5,13 +5,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use guro_sim::mujoco_rs::prelude::MjtDisableBit;
-use guro_sim::scene::RobotSource;
-use guro_sim::{EpisodeMetrics, LocomotionConfig, LocomotionTask, Task, World};
+use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
 use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::SimArgs;
-use crate::mcap_log::{Level, RunLog, RunMeta};
+use guro_log::{Level, RunLog, RunMeta};
 use crate::policy::{Policy, PolicyKind};
 use crate::report;
 
@@ -37,43 +36,13 @@ pub struct SimReport {
     pub log: Option<String>,
 }
 
-/// Builds the task for `guro sim` and friends: preset, optional TOML overrides of any
-/// `LocomotionConfig` field, optional custom robot, episode length.
-///
-/// # Errors
-/// Unknown task, unreadable or malformed robot file.
-pub fn build_task(
-    name: &str,
-    seed: u64,
-    seconds: f64,
-    robot: Option<&std::path::Path>,
-    task_config: Option<&std::path::Path>,
-) -> Result<LocomotionTask> {
-    let mut cfg = LocomotionConfig::preset(name, seed)?;
-    if let Some(path) = task_config {
-        cfg = crate::config::overlay_file(&cfg, path)?;
-    }
-    cfg.episode_seconds = seconds;
-    Ok(LocomotionTask::new(cfg, &robot_source(robot))?)
-}
-
-/// `--robot FILE.xml` if given, else the embedded AlienGo.
-fn robot_source(robot: Option<&std::path::Path>) -> RobotSource {
-    robot.map_or(RobotSource::Embedded, |p| RobotSource::File(p.to_path_buf()))
-}
-
-/// The robot a run used, as its config records it: the file's path, or the embedded AlienGo.
-pub fn robot_label(robot: Option<&std::path::Path>) -> String {
-    robot_source(robot).label()
-}
-
 /// Runs `guro sim`.
 ///
 /// # Errors
 /// Bad task or robot, unwritable log path (checked before simulating), I/O errors.
 pub fn run(args: &SimArgs) -> Result<()> {
     let ep = &args.episode;
-    let mut task = build_task(&ep.task, ep.seed, ep.seconds, ep.robot.as_deref(), ep.task_config.as_deref())?;
+    let mut task = guro_train::build_task(&ep.task, ep.seed, ep.seconds, ep.robot.as_deref(), ep.task_config.as_deref())?;
     if args.policy == PolicyKind::Zero {
         let model = task.model_mut().context("model is shared")?;
         model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ACTUATION as i32;
@@ -83,7 +52,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         command: "sim".into(),
         task: task.name().into(),
         seed: ep.seed,
-        config: json!({ "task": task.config(), "policy": args.policy, "seconds": ep.seconds, "robot": robot_label(ep.robot.as_deref()) }),
+        config: json!({ "task": task.config(), "policy": args.policy, "seconds": ep.seconds, "robot": guro_train::robot_source(ep.robot.as_deref()).label() }),
     };
     let mut log = match &args.log {
         Some(path) => Some(RunLog::create(path, task.as_ref(), &meta)?),

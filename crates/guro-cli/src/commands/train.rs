@@ -1,4 +1,4 @@
-//! `guro train`: Algorithm 1 end to end (see [`crate::train`]).
+//! `guro train`: Algorithm 1 end to end (see `guro_train::algorithm`).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -7,7 +7,8 @@ use anyhow::Result;
 
 use crate::cli::TrainArgs;
 use crate::report;
-use crate::train::{TrainOptions, train};
+use crate::progress::BarMonitor;
+use guro_train::{TrainOptions, train};
 
 /// Runs `guro train`. The first Ctrl-C finishes the write in progress, saves a resumable
 /// checkpoint and exits; a second one exits at once.
@@ -15,7 +16,7 @@ use crate::train::{TrainOptions, train};
 /// # Errors
 /// Bad configuration or task, unwritable run folder (before any work), corrupt checkpoint.
 pub fn run(args: &TrainArgs) -> Result<()> {
-    crate::train::progress::init_logging();
+    crate::progress::init_logging();
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     let _ = ctrlc::set_handler(move || {
@@ -34,9 +35,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         resume: args.resume.clone(),
         iterations: args.iterations.map(|n| n as usize),
         optimizer: args.optimizer.map(Into::into),
-        progress: !args.json || std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
-    let s = train(&opts, &stop)?;
+    let mut bar = BarMonitor::new(!args.json || std::io::IsTerminal::is_terminal(&std::io::stderr()));
+    let s = train(&opts, &stop, &mut bar)?;
     let human = format!(
         "train | {} iterations | {} env steps, {} planner steps | {:.1} s (sim {:.1}, plan {:.1}, learn {:.1}, eval {:.1}){}\nrun folder: {}\ncheckpoint: {}{}",
         s.iterations,

@@ -1,10 +1,9 @@
-//! PNG learning curves of a run (plotters): evaluation return vs environment steps, and the
-//! training loss vs iteration.
+//! PNG line charts (plotters), e.g. a run's learning curves.
 
 use std::path::Path;
 use std::sync::OnceLock;
 
-use anyhow::{Result, anyhow};
+use crate::error::ContextError;
 use plotters::prelude::*;
 
 /// Fonts searched for the axis labels (DejaVu ships with Debian and most Linux systems).
@@ -42,7 +41,7 @@ pub fn line_chart(
     x_label: &str,
     y_label: &str,
     series: &[(&str, Vec<(f64, f64)>)],
-) -> Result<()> {
+) -> Result<(), ContextError> {
     let text = font();
     if !text {
         tracing::warn!("no TrueType font found (looked for {}): '{}' has no labels", FONTS.join(", "), path.display());
@@ -50,7 +49,7 @@ pub fn line_chart(
     let pts: Vec<(f64, f64)> =
         series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
     if pts.is_empty() {
-        return Err(anyhow!("nothing to plot"));
+        crate::bail!("nothing to plot in '{}'", path.display());
     }
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for (x, y) in &pts {
@@ -99,5 +98,5 @@ pub fn line_chart(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| anyhow!("cannot draw '{}': {e}", path.display()))
+    draw().map_err(|e| ContextError::msg(format!("cannot draw '{}': {e}", path.display())))
 }

@@ -25,7 +25,10 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use crate::atomic::{commit_atomic, open_atomic};
+use crate::error::{Context, Result};
+use crate::scene::scene_entities;
+use crate::schemas;
 use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::{Data, EpisodeMetrics, Task, World};
 use serde::Serialize;
@@ -82,7 +85,7 @@ impl std::fmt::Debug for RunLog {
     }
 }
 
-fn time_json(t_ns: u64) -> Value {
+pub(crate) fn time_json(t_ns: u64) -> Value {
     json!({ "sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000 })
 }
 
@@ -90,53 +93,6 @@ fn time_json(t_ns: u64) -> Value {
 #[must_use]
 pub fn ns(seconds: f64) -> u64 {
     (seconds.max(0.0) * 1e9).round() as u64
-}
-
-/// Opens `path` for writing through a temporary sibling file, so that bad paths fail before any
-/// work starts. Returns the temporary path and the open file.
-///
-/// # Errors
-/// When the directory does not exist or cannot be written; the message names `path`.
-pub fn open_atomic(path: &Path) -> Result<(PathBuf, File)> {
-    let name = path
-        .file_name()
-        .with_context(|| format!("'{}' is not a file path", path.display()))?
-        .to_string_lossy()
-        .to_string();
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if path.is_dir() {
-        anyhow::bail!("cannot write '{}': it is a directory", path.display());
-    }
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let file = File::create(&tmp).with_context(|| format!("cannot write '{}'", path.display()))?;
-    Ok((tmp, file))
-}
-
-/// Renames a finished temporary file onto its target.
-///
-/// # Errors
-/// When the rename fails; the message names both paths.
-pub fn commit_atomic(tmp: &Path, path: &Path) -> Result<()> {
-    std::fs::rename(tmp, path).with_context(|| format!("cannot move '{}' to '{}'", tmp.display(), path.display()))
-}
-
-/// Writes `bytes` to `path` through [`open_atomic`] and [`commit_atomic`]: the target is
-/// either untouched or complete.
-///
-/// # Errors
-/// When the file cannot be written or moved into place; the message names `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
-    let (tmp, mut file) = open_atomic(path)?;
-    let written = file.write_all(bytes).and_then(|()| file.sync_all());
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("cannot write '{}'", path.display()));
-    }
-    commit_atomic(&tmp, path)
 }
 
 impl RunLog {
@@ -214,7 +170,7 @@ impl RunLog {
         self.w().write_metadata(&mcap::records::Metadata { name: "guro.run".into(), metadata: md })?;
 
         let mut mjb = vec![0u8; model.size()];
-        model.save_to_buffer(&mut mjb).map_err(|e| anyhow::anyhow!("cannot serialise the model: {e}"))?;
+        model.save_to_buffer(&mut mjb).map_err(|e| crate::ContextError::msg(format!("cannot serialise the model: {e}")))?;
         self.attach("model.mjb", "application/x-mujoco-mjb", &mjb)?;
         self.attach("scene.xml", "application/xml", task.scene_xml().as_bytes())?;
         for (name, contents) in task.included_files() {
@@ -487,13 +443,10 @@ impl RunLog {
     /// I/O and MCAP errors, naming the path.
     pub fn finish(mut self) -> Result<PathBuf> {
         let mut writer = self.writer.take().context("log already finished")?;
-        let r: Result<()> = (|| {
-            writer.finish()?;
-            let file = writer.into_inner().into_inner().map_err(|e| e.into_error())?;
-            file.sync_all()?;
-            Ok(())
-        })();
-        r.with_context(|| format!("cannot finish the MCAP log '{}'", self.path.display()))?;
+        let what = || format!("cannot finish the MCAP log '{}'", self.path.display());
+        writer.finish().with_context(what)?;
+        let file = writer.into_inner().into_inner().map_err(|e| e.into_error()).with_context(what)?;
+        file.sync_all().with_context(what)?;
         commit_atomic(&self.tmp, &self.path)?;
         Ok(self.path.clone())
     }
@@ -513,218 +466,3 @@ impl Drop for RunLog {
     }
 }
 
-/// The model's geoms as Foxglove scene entities: one entity per body, frame-locked to the
-/// body's frame; the heightfield as a triangle list (every second vertex).
-fn scene_entities(model: &MjModel, body_names: &[String]) -> Vec<Value> {
-    let ngeom = model.ngeom() as usize;
-    let gtype = model.geom_type();
-    let gsize = model.geom_size();
-    let gpos = model.geom_pos();
-    let gquat = model.geom_quat();
-    let gbody = model.geom_bodyid();
-    let grgba = model.geom_rgba();
-    let mut per_body: BTreeMap<usize, Value> = BTreeMap::new();
-    for g in 0..ngeom {
-        let b = gbody[g] as usize;
-        let entity = per_body.entry(b).or_insert_with(|| {
-            json!({
-                "timestamp": time_json(0),
-                "frame_id": body_names[b],
-                "id": format!("body/{}", body_names[b]),
-                "lifetime": time_json(0),
-                "frame_locked": true,
-                "metadata": [],
-                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
-                "triangles": [], "texts": [], "models": [],
-            })
-        });
-        let (p, q, s, c) = (gpos[g], gquat[g], gsize[g], grgba[g]);
-        let pose = json!({
-            "position": { "x": p[0], "y": p[1], "z": p[2] },
-            "orientation": { "x": q[1], "y": q[2], "z": q[3], "w": q[0] },
-        });
-        let color = json!({ "r": c[0], "g": c[1], "b": c[2], "a": c[3] });
-        let push = |key: &str, v: Value, e: &mut Value| {
-            if let Some(a) = e[key].as_array_mut() {
-                a.push(v);
-            }
-        };
-        match gtype[g] {
-            MjtGeomBase::mjGEOM_BOX => push(
-                "cubes",
-                json!({ "pose": pose, "size": { "x": 2.0 * s[0], "y": 2.0 * s[1], "z": 2.0 * s[2] }, "color": color }),
-                entity,
-            ),
-            MjtGeomBase::mjGEOM_PLANE => {
-                let (sx, sy) = (if s[0] > 0.0 { 2.0 * s[0] } else { 40.0 }, if s[1] > 0.0 { 2.0 * s[1] } else { 40.0 });
-                push(
-                    "cubes",
-                    json!({ "pose": pose, "size": { "x": sx, "y": sy, "z": 0.001 }, "color": color }),
-                    entity,
-                );
-            }
-            MjtGeomBase::mjGEOM_SPHERE => push(
-                "spheres",
-                json!({ "pose": pose, "size": { "x": 2.0 * s[0], "y": 2.0 * s[0], "z": 2.0 * s[0] }, "color": color }),
-                entity,
-            ),
-            MjtGeomBase::mjGEOM_CYLINDER | MjtGeomBase::mjGEOM_CAPSULE => {
-                let len = 2.0 * s[1] + if gtype[g] == MjtGeomBase::mjGEOM_CAPSULE { 2.0 * s[0] } else { 0.0 };
-                push(
-                    "cylinders",
-                    json!({ "pose": pose, "size": { "x": 2.0 * s[0], "y": 2.0 * s[0], "z": len },
-                            "bottom_scale": 1.0, "top_scale": 1.0, "color": color }),
-                    entity,
-                );
-            }
-            MjtGeomBase::mjGEOM_HFIELD => {
-                if let Some(tri) = hfield_triangles(model, g, &pose, &color) {
-                    push("triangles", tri, entity);
-                }
-            }
-            _ => {}
-        }
-    }
-    per_body.into_values().collect()
-}
-
-fn hfield_triangles(model: &MjModel, g: usize, pose: &Value, color: &Value) -> Option<Value> {
-    let h = usize::try_from(model.geom_dataid()[g]).ok()?;
-    let nrow = model.hfield_nrow()[h] as usize;
-    let ncol = model.hfield_ncol()[h] as usize;
-    let size = model.hfield_size()[h];
-    let adr = model.hfield_adr()[h] as usize;
-    let data = &model.hfield_data()[adr..adr + nrow * ncol];
-    const STRIDE: usize = 2;
-    let vx = |c: usize| -size[0] + 2.0 * size[0] * c as f64 / (ncol - 1) as f64;
-    let vy = |r: usize| -size[1] + 2.0 * size[1] * r as f64 / (nrow - 1) as f64;
-    let vz = |r: usize, c: usize| f64::from(data[r * ncol + c]) * size[2];
-    let pt = |r: usize, c: usize| json!({ "x": vx(c), "y": vy(r), "z": vz(r, c) });
-    let mut points = Vec::new();
-    let mut r = 0;
-    while r + STRIDE < nrow {
-        let mut c = 0;
-        while c + STRIDE < ncol {
-            let (r1, c1) = (r + STRIDE, c + STRIDE);
-            points.extend([pt(r, c), pt(r, c1), pt(r1, c1), pt(r, c), pt(r1, c1), pt(r1, c)]);
-            c += STRIDE;
-        }
-        r += STRIDE;
-    }
-    Some(json!({ "pose": pose, "points": points, "color": color, "colors": [], "indices": [] }))
-}
-
-/// JSON schemas of the channels (Foxglove's schemas, abridged to the fields written here).
-pub mod schemas {
-    use serde_json::{Value, json};
-
-    fn num() -> Value {
-        json!({ "type": "number" })
-    }
-    fn vec3() -> Value {
-        json!({ "type": "object", "properties": { "x": num(), "y": num(), "z": num() } })
-    }
-    fn quat() -> Value {
-        json!({ "type": "object", "properties": { "x": num(), "y": num(), "z": num(), "w": num() } })
-    }
-    fn time() -> Value {
-        json!({ "type": "object", "properties": { "sec": { "type": "integer" }, "nsec": { "type": "integer" } } })
-    }
-    fn arr(items: Value) -> Value {
-        json!({ "type": "array", "items": items })
-    }
-    fn pose() -> Value {
-        json!({ "type": "object", "properties": { "position": vec3(), "orientation": quat() } })
-    }
-    fn color() -> Value {
-        json!({ "type": "object", "properties": { "r": num(), "g": num(), "b": num(), "a": num() } })
-    }
-
-    /// A permissive object schema titled `title`.
-    #[must_use]
-    pub fn object(title: &str) -> Value {
-        json!({ "title": title, "type": "object" })
-    }
-
-    /// `guro.SimState`.
-    #[must_use]
-    pub fn sim_state() -> Value {
-        json!({
-            "title": "guro.SimState",
-            "description": "Full MuJoCo state before a control step and the control applied during it",
-            "type": "object",
-            "properties": {
-                "time": num(), "state": arr(num()), "qpos": arr(num()), "qvel": arr(num()), "ctrl": arr(num()),
-            }
-        })
-    }
-
-    /// `foxglove.FrameTransforms`.
-    #[must_use]
-    pub fn frame_transforms() -> Value {
-        json!({
-            "title": "foxglove.FrameTransforms",
-            "type": "object",
-            "properties": { "transforms": arr(json!({
-                "type": "object",
-                "properties": {
-                    "timestamp": time(), "parent_frame_id": { "type": "string" }, "child_frame_id": { "type": "string" },
-                    "translation": vec3(), "rotation": quat(),
-                }
-            })) }
-        })
-    }
-
-    /// `foxglove.SceneUpdate`.
-    #[must_use]
-    pub fn scene_update() -> Value {
-        let prim = |extra: Value| {
-            let mut p = json!({ "pose": pose(), "color": color() });
-            if let (Value::Object(a), Value::Object(b)) = (&mut p, extra) {
-                a.extend(b);
-            }
-            json!({ "type": "object", "properties": p })
-        };
-        json!({
-            "title": "foxglove.SceneUpdate",
-            "type": "object",
-            "properties": {
-                "deletions": arr(json!({ "type": "object" })),
-                "entities": arr(json!({
-                    "type": "object",
-                    "properties": {
-                        "timestamp": time(), "frame_id": { "type": "string" }, "id": { "type": "string" },
-                        "lifetime": time(), "frame_locked": { "type": "boolean" },
-                        "metadata": arr(json!({ "type": "object" })),
-                        "arrows": arr(json!({ "type": "object" })),
-                        "cubes": arr(prim(json!({ "size": vec3() }))),
-                        "spheres": arr(prim(json!({ "size": vec3() }))),
-                        "cylinders": arr(prim(json!({ "size": vec3(), "bottom_scale": num(), "top_scale": num() }))),
-                        "lines": arr(json!({ "type": "object", "properties": {
-                            "type": { "type": "integer" }, "pose": pose(), "thickness": num(),
-                            "scale_invariant": { "type": "boolean" }, "points": arr(vec3()), "color": color(),
-                            "colors": arr(color()), "indices": arr(json!({ "type": "integer" })) } })),
-                        "triangles": arr(json!({ "type": "object", "properties": {
-                            "pose": pose(), "points": arr(vec3()), "color": color(), "colors": arr(color()),
-                            "indices": arr(json!({ "type": "integer" })) } })),
-                        "texts": arr(json!({ "type": "object" })),
-                        "models": arr(json!({ "type": "object" })),
-                    }
-                }))
-            }
-        })
-    }
-
-    /// `foxglove.Log`.
-    #[must_use]
-    pub fn log() -> Value {
-        json!({
-            "title": "foxglove.Log",
-            "type": "object",
-            "properties": {
-                "timestamp": time(), "level": { "type": "integer" }, "message": { "type": "string" },
-                "name": { "type": "string" }, "file": { "type": "string" }, "line": { "type": "integer" },
-            }
-        })
-    }
-}

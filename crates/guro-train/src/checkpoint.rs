@@ -4,8 +4,8 @@
 //! |---|---|
 //! | `model.ckpt` | the DT weights, config and observation normaliser ([`guro_dt::checkpoint`]); `guro eval` reads it |
 //! | `optimizer.safetensors` | Ḡ per parameter (`metric.<param id>`), burn's Adam/SGD record (`burn_record`, u8), β and the metric update count in the metadata |
-//! | `buffer.safetensors` | the replay buffer ([`super::ReplayBuffer::save`]) |
-//! | `trainer.json` | the counters ([`super::Progress`]), the seed and the task |
+//! | `buffer.safetensors` | the replay buffer ([`crate::ReplayBuffer::save`]) |
+//! | `trainer.json` | the counters ([`crate::Progress`]), the seed and the task |
 //!
 //! The folder is written as `iter-NNNNNN.tmp` and renamed when complete, then `checkpoints/LATEST`
 //! (its name) is replaced atomically; a crash at any point leaves the previous checkpoint
@@ -14,7 +14,8 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use crate::error::{Context, ContextError, Result};
+use guro_log::{bail, write_atomic};
 use burn::module::ParamId;
 use guro_dt::checkpoint::CheckpointMeta;
 use guro_optim::OptimizerState;
@@ -22,8 +23,8 @@ use guro_sim::Task;
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 
-use super::algorithm::{Progress, Trainer};
-use super::buffer::ReplayBuffer;
+use crate::algorithm::{Progress, Trainer};
+use crate::buffer::ReplayBuffer;
 
 /// `trainer.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -66,7 +67,7 @@ pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
         }),
     };
     guro_dt::checkpoint::save(&tmp.join("model.ckpt"), &trainer.model, &meta)?;
-    let state = trainer.optimizer.state().map_err(|e| anyhow::anyhow!("cannot serialise the optimiser: {e}"))?;
+    let state = trainer.optimizer.state().map_err(|e| ContextError::msg(format!("cannot serialise the optimiser: {e}")))?;
     save_optimizer(&tmp.join("optimizer.safetensors"), &state)?;
     trainer.buffer.save(&tmp.join("buffer.safetensors"))?;
     let file = TrainerFile { task: trainer.task.name().into(), seed: trainer.seed, progress: trainer.progress };
@@ -76,7 +77,7 @@ pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
         std::fs::remove_dir_all(&done).with_context(|| format!("cannot remove '{}'", done.display()))?;
     }
     std::fs::rename(&tmp, &done).with_context(|| format!("cannot move '{}' into place", tmp.display()))?;
-    crate::mcap_log::write_atomic(&root.join("LATEST"), name.as_bytes())?;
+    write_atomic(&root.join("LATEST"), name.as_bytes())?;
     Ok(done.join("model.ckpt"))
 }
 
@@ -111,7 +112,7 @@ fn list(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     if root.is_dir() {
         for e in std::fs::read_dir(&root).with_context(|| format!("cannot list '{}'", root.display()))? {
-            let p = e?.path();
+            let p = e.with_context(|| format!("cannot list '{}'", root.display()))?.path();
             let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
             if p.is_dir() && name.starts_with("iter-") && !name.ends_with(".tmp") {
                 out.push(p);
@@ -133,9 +134,9 @@ pub fn latest(dir: &Path) -> Result<PathBuf> {
         _ => {
             let mut all = list(dir)?;
             all.sort();
-            all.pop().with_context(|| {
+            Ok(all.pop().with_context(|| {
                 format!("'{}' holds no checkpoint to resume from (expected checkpoints/iter-*/)", dir.display())
-            })
+            })?)
         }
     }
 }
@@ -169,7 +170,7 @@ pub fn load(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
     );
     trainer.optimizer = optimizer
         .load_state(state, &trainer.device)
-        .map_err(|e| anyhow::anyhow!("'{}': {e}", ckpt.join("optimizer.safetensors").display()))?;
+        .map_err(|e| ContextError::msg(format!("'{}': {e}", ckpt.join("optimizer.safetensors").display())))?;
     trainer.model = model;
     // checkpoints are written after the first iteration, when the normaliser has been fitted
     trainer.normalizer = Some(meta.normalizer);
@@ -199,7 +200,8 @@ fn save_optimizer(path: &Path, s: &OptimizerState) -> Result<()> {
     let views = bytes
         .iter()
         .map(|(n, b, shape, dt)| Ok((n.clone(), TensorView::new(*dt, shape.clone(), b)?)))
-        .collect::<Result<Vec<_>, safetensors::SafeTensorError>>()?;
+        .collect::<Result<Vec<_>, safetensors::SafeTensorError>>()
+        .context("cannot lay out the optimiser state")?;
     let meta = HashMap::from([
         ("format".to_string(), "guro-optimizer-1".to_string()),
         ("beta".to_string(), format!("{:?}", s.beta)),
@@ -207,7 +209,8 @@ fn save_optimizer(path: &Path, s: &OptimizerState) -> Result<()> {
         ("start_ratio".to_string(), format!("{:?}", s.start_ratio)),
     ]);
     safetensors::serialize_to_file(views, Some(meta), path)
-        .with_context(|| format!("cannot write '{}'", path.display()))
+        .with_context(|| format!("cannot write '{}'", path.display()))?;
+    Ok(())
 }
 
 fn load_optimizer(path: &Path) -> Result<OptimizerState> {

@@ -1,5 +1,5 @@
-//! A training run on disk: the run folder, `metrics.csv`, the MCAP log, checkpoints, plots,
-//! the progress bar and Ctrl-C.
+//! A training run on disk: the run folder, `metrics.csv`, the MCAP log, checkpoints and plots;
+//! stopping on request (Ctrl-C in `guro train`) with a resumable checkpoint.
 //!
 //! ```text
 //! runs/incline-riemannian-seed0-20261214-101500/
@@ -18,17 +18,17 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use crate::error::{Context, Result};
+use guro_log::bail;
 use guro_sim::{LocomotionTask, Task};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::algorithm::{IterationRecord, Trainer};
-use super::config::TrainConfig;
-use super::eval::{EvalLog, EvalSummary};
-use super::{checkpoint, plots};
-use crate::mcap_log::{Level, RunLog, RunMeta, write_atomic};
+use crate::algorithm::{IterationRecord, Trainer};
+use crate::config::TrainConfig;
+use crate::eval::{EvalLog, EvalSummary};
+use crate::checkpoint;
+use guro_log::{Level, RunLog, RunMeta, write_atomic};
 
 /// What `guro train` was asked to do.
 #[derive(Debug, Clone, Default)]
@@ -49,9 +49,20 @@ pub struct TrainOptions {
     pub iterations: Option<usize>,
     /// Override the update rule (ignored with `resume`).
     pub optimizer: Option<guro_optim::OptimizerKind>,
-    /// Show the progress bar (stderr).
-    pub progress: bool,
 }
+
+/// What a caller sees of a run while it goes: e.g. the progress bar of `guro train`. Every
+/// method does nothing by default; `()` is the monitor that watches nothing.
+pub trait Monitor {
+    /// The run starts (or resumes) with `done` of `total` iterations completed.
+    fn start(&mut self, _total: usize, _done: usize) {}
+    /// Iteration `record.iteration` finished; `last_eval` is the latest evaluation so far.
+    fn iteration(&mut self, _record: &IterationRecord, _last_eval: Option<&EvalSummary>) {}
+    /// The run stopped (finished or interrupted); called before the summary is returned.
+    fn finish(&mut self) {}
+}
+
+impl Monitor for () {}
 
 /// `run.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -82,7 +93,7 @@ pub struct TrainSummary {
     /// Total training wall time (s), resumed sessions included.
     pub wall_s: f64,
     /// Time split (s).
-    pub timers: super::Timers,
+    pub timers: crate::Timers,
     /// The last evaluation.
     pub final_eval: Option<EvalSummary>,
     /// Mean reward per step of the MPPI episodes of the last iteration.
@@ -138,7 +149,7 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
         if !cfg_path.is_file() {
             bail!("cannot resume '{}': it has no config.toml (is it a guro train run folder?)", dir.display());
         }
-        let mut cfg: TrainConfig = crate::config::overlay_file(&TrainConfig::default(), &cfg_path)?;
+        let mut cfg: TrainConfig = crate::overlay::overlay_file(&TrainConfig::default(), &cfg_path)?;
         if let Some(n) = opts.iterations {
             cfg.iterations = n;
         }
@@ -147,11 +158,11 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
         let run: RunFile =
             serde_json::from_slice(&std::fs::read(&rp).with_context(|| format!("cannot read '{}'", rp.display()))?)
                 .with_context(|| format!("'{}' is not a valid run file", rp.display()))?;
-        write_atomic(&cfg_path, toml::to_string(&cfg)?.as_bytes())?;
+        write_atomic(&cfg_path, toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
         return Ok((dir.clone(), cfg, run, dir.join("task.toml")));
     }
     let mut cfg = match &opts.config {
-        Some(p) => crate::config::overlay_file(&TrainConfig::default(), p)?,
+        Some(p) => crate::overlay::overlay_file(&TrainConfig::default(), p)?,
         None => TrainConfig::default(),
     };
     if let Some(n) = opts.iterations {
@@ -165,7 +176,7 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
     // The task must exist before a folder is made for it.
     let mut task_cfg = guro_sim::LocomotionConfig::preset(&opts.task, opts.seed)?;
     if let Some(p) = &opts.task_config {
-        task_cfg = crate::config::overlay_file(&task_cfg, p)?;
+        task_cfg = crate::overlay::overlay_file(&task_cfg, p)?;
     }
     let dir = opts.out.clone().unwrap_or_else(|| {
         let opt =
@@ -191,7 +202,7 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
 
 /// Builds the task of a run from its saved configuration.
 fn task_of(run: &RunFile, task_path: &Path, cfg: &TrainConfig) -> Result<Arc<LocomotionTask>> {
-    Ok(Arc::new(crate::commands::sim::build_task(&run.task, run.seed, cfg.episode_seconds, None, Some(task_path))?))
+    Ok(Arc::new(crate::build_task(&run.task, run.seed, cfg.episode_seconds, None, Some(task_path))?))
 }
 
 /// Copies the messages of an earlier log up to `until_ns` into `log` (on resume), so the run
@@ -209,11 +220,12 @@ fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
     Ok(())
 }
 
-/// Runs (or resumes) a training run. `stop` is raised by Ctrl-C.
+/// Runs (or resumes) a training run. Raising `stop` (e.g. on Ctrl-C) ends it after the step in
+/// progress with a checkpoint; `monitor` is told of every iteration.
 ///
 /// # Errors
 /// Bad configuration, unwritable run folder (before any work), corrupt checkpoint, I/O.
-pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
+pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) -> Result<TrainSummary> {
     let (dir, cfg, run, task_path) = prepare(opts)?;
     let task = task_of(&run, &task_path, &cfg)?;
     let mut trainer = Trainer::new(cfg.clone(), task.clone(), run.seed);
@@ -264,13 +276,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
         &format!("guro train: task {} seed {} optimizer {:?}", task.name(), run.seed, cfg.optimizer),
     )?;
 
-    let bar = if opts.progress { ProgressBar::new(cfg.iterations as u64) } else { ProgressBar::hidden() };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} it  {msg}  ETA {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_position(trainer.progress.iteration as u64);
-    super::progress::attach(&bar);
+    monitor.start(cfg.iterations, trainer.progress.iteration);
 
     let mut last_ckpt: Option<PathBuf> = None;
     let mut best: Option<PathBuf> =
@@ -318,13 +324,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
                 record.mppi_mean_reward
             );
         }
-        bar.set_position(k as u64);
-        bar.set_message(format!(
-            "env {}  loss {:.3}  eval {}",
-            record.env_steps,
-            record.loss,
-            last_eval.map_or("-".into(), |e| format!("{:.2}", e.mean_return))
-        ));
+        monitor.iteration(&record, last_eval.as_ref());
         last_record = Some(record);
         trainer.progress.timers.wall_s += t0.elapsed().as_secs_f64() - in_iteration;
         if stop.load(Ordering::Relaxed) {
@@ -340,8 +340,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
             last_ckpt = None;
         }
     }
-    bar.finish_and_clear();
-    super::progress::detach();
+    monitor.finish();
     if interrupted && trainer.progress.iteration == 0 {
         log.log(0, Level::Warning, "interrupted before the first iteration finished")?;
         tracing::warn!("interrupted before the first iteration finished; nothing was trained");
@@ -357,7 +356,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool) -> Result<TrainSummary> {
     if rows.is_empty() {
         // nothing to plot yet
     } else if let Err(e) = draw_plots(&dir, &csv_path) {
-        tracing::warn!("no plots: {}", crate::report::error_chain(&e));
+        tracing::warn!("no plots: {}", guro_log::error_chain(&e));
     }
     Ok(TrainSummary {
         run_dir: dir.display().to_string(),
@@ -402,8 +401,9 @@ fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
     let draw = |name: &str, title: &str, x: &str, y: &str, series: &[(&str, Vec<(f64, f64)>)]| -> Result<()> {
         let path = dir.join(name);
         let tmp = dir.join(format!(".{name}.tmp.png"));
-        plots::line_chart(&tmp, title, x, y, series)?;
-        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write '{}'", path.display()))
+        guro_log::plot::line_chart(&tmp, title, x, y, series)?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write '{}'", path.display()))?;
+        Ok(())
     };
     draw("loss.png", "Training loss", "iteration", "loss L", &[("", loss_pts)])?;
     if !ret_pts.is_empty() {

@@ -1,15 +1,15 @@
 //! The Decision Transformer acting alone on held-out episodes (used by `guro train` and
 //! `guro eval`): the same per-episode metrics as `guro sim` and `guro mpc`.
 
-use anyhow::Result;
+use crate::error::Result;
 use burn::tensor::Device;
 use guro_dt::{Actor, DecisionTransformer, DecisionTransformerConfig, ObsNormalizer};
 use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
 use serde::Serialize;
 use serde_json::json;
 
-use super::ActionSpace;
-use crate::mcap_log::{Level, RunLog};
+use crate::ActionSpace;
+use guro_log::{Level, RunLog};
 
 /// World seeds of the held-out evaluation episodes start here; training rollouts use seeds
 /// below it, so evaluation never replays a start state the DT was trained on.
@@ -39,7 +39,7 @@ impl EvalSummary {
     /// ```
     /// use guro_sim::EpisodeMetrics;
     /// let e = |r: f64, ok: bool| EpisodeMetrics { return_: r, mean_reward: r / 10.0, progress_m: 1.0, success: ok, fell: !ok, length: 10 };
-    /// let s = guro_cli::train::EvalSummary::of(&[e(-10.0, true), e(-30.0, false)]);
+    /// let s = guro_train::EvalSummary::of(&[e(-10.0, true), e(-30.0, false)]);
     /// assert_eq!(s.mean_return, -20.0);
     /// assert_eq!(s.mean_reward, -2.0);
     /// assert_eq!(s.success_rate, 0.5);

@@ -26,7 +26,7 @@ impl ActionSpace {
     ///
     /// # Example
     /// ```
-    /// use guro_cli::train::ActionSpace;
+    /// use guro_train::ActionSpace;
     /// use guro_sim::Task;
     /// let task = guro_sim::make_task("flat", 0).unwrap();
     /// let mut prior = vec![0.0; 12];

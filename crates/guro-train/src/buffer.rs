@@ -7,7 +7,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use crate::error::{Context, Result};
+use guro_log::bail;
 use guro_dt::Trajectory;
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
@@ -55,7 +56,7 @@ impl ReplayBuffer {
     ///
     /// # Example
     /// ```
-    /// use guro_cli::train::{ReplayBuffer, TrajectoryKind};
+    /// use guro_train::{ReplayBuffer, TrajectoryKind};
     /// let t = |n: usize| guro_dt::Trajectory { states: vec![0.0; n], actions: vec![0.0; n], rewards: vec![0.0; n], start_timestep: 0 };
     /// let mut b = ReplayBuffer::new(10);
     /// b.push(TrajectoryKind::Episode, t(6));
@@ -154,7 +155,8 @@ impl ReplayBuffer {
         let tmp = path.with_extension("tmp");
         safetensors::serialize_to_file(views, Some(meta), &tmp)
             .with_context(|| format!("cannot write the replay buffer '{}'", path.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot write the replay buffer '{}'", path.display()))
+        std::fs::rename(&tmp, path).with_context(|| format!("cannot write the replay buffer '{}'", path.display()))?;
+        Ok(())
     }
 
     /// Reads a buffer written by [`ReplayBuffer::save`].

@@ -24,7 +24,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use anyhow::Result;
+use crate::error::Result;
 use burn::module::Module;
 use burn::tensor::Device;
 use guro_dt::{
@@ -37,9 +37,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::buffer::{ReplayBuffer, TrajectoryKind};
-use super::config::TrainConfig;
-use super::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+use crate::buffer::{ReplayBuffer, TrajectoryKind};
+use crate::config::TrainConfig;
+use crate::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 use crate::dt_objective::DtBatch;
 
 /// Wall-clock time spent in each part of training (s).

@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::sync::Mutex;
 
-use indicatif::ProgressBar;
+use indicatif::{ProgressBar, ProgressStyle};
 
 static BAR: Mutex<Option<ProgressBar>> = Mutex::new(None);
 
@@ -50,4 +50,47 @@ pub fn init_logging() {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_writer(|| BarWriter)
         .try_init();
+}
+
+/// The progress bar of `guro train` as a training [`Monitor`](guro_train::Monitor): iteration,
+/// environment steps, loss, last evaluation return and ETA, with log lines printed above it.
+#[derive(Debug)]
+pub struct BarMonitor {
+    bar: ProgressBar,
+}
+
+impl BarMonitor {
+    /// A bar on stderr, or a hidden one when `visible` is false.
+    #[must_use]
+    pub fn new(visible: bool) -> Self {
+        let bar = if visible { ProgressBar::new(0) } else { ProgressBar::hidden() };
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} it  {msg}  ETA {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Self { bar }
+    }
+}
+
+impl guro_train::Monitor for BarMonitor {
+    fn start(&mut self, total: usize, done: usize) {
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
+        attach(&self.bar);
+    }
+
+    fn iteration(&mut self, record: &guro_train::IterationRecord, last_eval: Option<&guro_train::EvalSummary>) {
+        self.bar.set_position(record.iteration as u64);
+        self.bar.set_message(format!(
+            "env {}  loss {:.3}  eval {}",
+            record.env_steps,
+            record.loss,
+            last_eval.map_or("-".into(), |e| format!("{:.2}", e.mean_return))
+        ));
+    }
+
+    fn finish(&mut self) {
+        self.bar.finish_and_clear();
+        detach();
+    }
 }

@@ -1,4 +1,5 @@
-//! Configuration files: a TOML file overrides any field of a default configuration.
+//! Configuration files: a TOML file overrides any field of a default configuration (a task,
+//! the planner, a training run).
 //!
 //! The defaults are serialised to a TOML table, the file's table is merged over it key by key,
 //! and the result is deserialised again, so unknown keys and wrong types are errors that name
@@ -6,12 +7,12 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use guro_log::{Context, ContextError, bail};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 /// Merges `over` into `base` recursively (tables merge, other values replace).
-fn merge(base: &mut toml::Value, over: toml::Value, path: &str) -> Result<()> {
+fn merge(base: &mut toml::Value, over: toml::Value, path: &str) -> Result<(), ContextError> {
     match (base, over) {
         (toml::Value::Table(b), toml::Value::Table(o)) => {
             for (k, v) in o {
@@ -38,12 +39,12 @@ fn merge(base: &mut toml::Value, over: toml::Value, path: &str) -> Result<()> {
 /// # Example
 /// ```
 /// let base = guro_sim::LocomotionConfig::preset("incline", 0).unwrap();
-/// let c = guro_cli::config::overlay(&base, "[cost]\ngait = 100.0", "inline").unwrap();
+/// let c = guro_train::overlay(&base, "[cost]\ngait = 100.0", "inline").unwrap();
 /// assert_eq!(c.cost.gait, 100.0);
 /// assert_eq!(c.terrain.friction, 0.3); // everything else stays the preset's
-/// assert!(guro_cli::config::overlay(&base, "[cost]\ngiat = 1.0", "inline").is_err());
+/// assert!(guro_train::overlay(&base, "[cost]\ngiat = 1.0", "inline").is_err());
 /// ```
-pub fn overlay<T: Serialize + DeserializeOwned>(defaults: &T, text: &str, source: &str) -> Result<T> {
+pub fn overlay<T: Serialize + DeserializeOwned>(defaults: &T, text: &str, source: &str) -> Result<T, ContextError> {
     let over: toml::Value = toml::from_str(text).with_context(|| format!("malformed TOML in '{source}'"))?;
     let mut base = toml::Value::try_from(defaults).context("cannot serialise the defaults")?;
     merge(&mut base, over, "").with_context(|| format!("in '{source}'"))?;
@@ -55,7 +56,7 @@ pub fn overlay<T: Serialize + DeserializeOwned>(defaults: &T, text: &str, source
 ///
 /// # Errors
 /// Unreadable file, or as [`overlay`].
-pub fn overlay_file<T: Serialize + DeserializeOwned>(defaults: &T, path: &Path) -> Result<T> {
+pub fn overlay_file<T: Serialize + DeserializeOwned>(defaults: &T, path: &Path) -> Result<T, ContextError> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read '{}'", path.display()))?;
     overlay(defaults, &text, &path.display().to_string())
 }

@@ -3,7 +3,7 @@
 //! where it does not. A TOML file overrides any field (see [`crate::config::overlay`]); the
 //! resolved configuration is written to every run folder as `config.toml`.
 
-use super::ActionSpace;
+use crate::ActionSpace;
 use guro_dt::DecisionTransformerConfig;
 use guro_mpc::MppiConfig;
 use guro_optim::{EntropyDual, MetricConfig, OptimizerKind, TrustRegionConfig};
@@ -281,7 +281,7 @@ impl TrainConfig {
     ///
     /// # Example
     /// ```
-    /// let mut c = guro_cli::train::TrainConfig::default();
+    /// let mut c = guro_train::TrainConfig::default();
     /// assert!(c.validate().is_ok());
     /// c.optim.max_kl = f64::NAN;
     /// assert!(c.validate().unwrap_err().to_string().contains("optim.max_kl"));
@@ -404,18 +404,18 @@ impl TrainConfig {
 mod tests {
     use super::*;
 
-    const DEFAULT: &str = include_str!("../../../../configs/default.toml");
-    const SMOKE: &str = include_str!("../../../../configs/smoke.toml");
+    const DEFAULT: &str = include_str!("../../../configs/default.toml");
+    const SMOKE: &str = include_str!("../../../configs/smoke.toml");
 
     #[test]
     fn shipped_default_toml_is_exactly_the_defaults() {
-        let c: TrainConfig = crate::config::overlay(&TrainConfig::default(), DEFAULT, "configs/default.toml").unwrap();
+        let c: TrainConfig = crate::overlay::overlay(&TrainConfig::default(), DEFAULT, "configs/default.toml").unwrap();
         assert_eq!(c, TrainConfig::default());
     }
 
     #[test]
     fn smoke_toml_is_valid_and_small() {
-        let c: TrainConfig = crate::config::overlay(&TrainConfig::default(), SMOKE, "configs/smoke.toml").unwrap();
+        let c: TrainConfig = crate::overlay::overlay(&TrainConfig::default(), SMOKE, "configs/smoke.toml").unwrap();
         c.validate().unwrap();
         assert!(c.iterations >= 2 && c.episode_seconds <= 1.0);
     }
@@ -427,7 +427,7 @@ mod tests {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                let c: TrainConfig = crate::config::overlay_file(&TrainConfig::default(), &path)
+                let c: TrainConfig = crate::overlay::overlay_file(&TrainConfig::default(), &path)
                     .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
                 c.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 seen += 1;

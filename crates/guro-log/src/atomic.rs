@@ -1,0 +1,56 @@
+//! Files that are either untouched or complete: written to a temporary sibling and renamed.
+//!
+//! Every file GuRO-rs writes (logs, checkpoints, configs, CSV, plots) goes through these, so a
+//! crash or a full disk never leaves a half-written file at the target path.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Context, ContextError};
+
+/// Opens `path` for writing through a temporary sibling file, so that bad paths fail before any
+/// work starts. Returns the temporary path and the open file.
+///
+/// # Errors
+/// When the directory does not exist or cannot be written; the message names `path`.
+pub fn open_atomic(path: &Path) -> Result<(PathBuf, File), ContextError> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("'{}' is not a file path", path.display()))?
+        .to_string_lossy()
+        .to_string();
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if path.is_dir() {
+        crate::bail!("cannot write '{}': it is a directory", path.display());
+    }
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let file = File::create(&tmp).with_context(|| format!("cannot write '{}'", path.display()))?;
+    Ok((tmp, file))
+}
+
+/// Renames a finished temporary file onto its target.
+///
+/// # Errors
+/// When the rename fails; the message names both paths.
+pub fn commit_atomic(tmp: &Path, path: &Path) -> Result<(), ContextError> {
+    std::fs::rename(tmp, path).with_context(|| format!("cannot move '{}' to '{}'", tmp.display(), path.display()))
+}
+
+/// Writes `bytes` to `path` through [`open_atomic`] and [`commit_atomic`]: the target is
+/// either untouched or complete.
+///
+/// # Errors
+/// When the file cannot be written or moved into place; the message names `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ContextError> {
+    use std::io::Write;
+    let (tmp, mut file) = open_atomic(path)?;
+    let written = file.write_all(bytes).and_then(|()| file.sync_all());
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot write '{}'", path.display()));
+    }
+    commit_atomic(&tmp, path)
+}

@@ -1,0 +1,47 @@
+//! # guro-train — GuRO's training as a library
+//!
+//! The paper's Algorithm 1 ([`algorithm`]: MPPI rollouts into a replay buffer, Decision
+//! Transformer updates with the Riemannian trust-region optimiser), with what a run needs
+//! around it: the [`ReplayBuffer`], resumable [`checkpoint`]s, [`evaluate`] (the DT acting
+//! alone on held-out seeds), the DT's [`ActionSpace`], the training configuration
+//! ([`TrainConfig`], TOML overrides through [`overlay`]) and the run folder ([`train`]).
+//!
+//! # Example
+//! A tiny run from Rust code (the `guro train` command does the same with a progress bar):
+//! ```no_run
+//! use std::sync::atomic::AtomicBool;
+//! use guro_train::{TrainOptions, train};
+//!
+//! let opts = TrainOptions {
+//!     task: "flat".into(),
+//!     config: Some("configs/smoke.toml".into()),
+//!     out: Some("runs/example".into()),
+//!     ..TrainOptions::default()
+//! };
+//! let summary = train(&opts, &AtomicBool::new(false), &mut ())?;
+//! println!("{} iterations, final eval {:?}", summary.iterations, summary.final_eval);
+//! # Ok::<(), guro_train::TrainError>(())
+//! ```
+#![warn(missing_docs)]
+
+pub mod action_space;
+pub mod algorithm;
+pub mod buffer;
+pub mod checkpoint;
+pub mod config;
+pub mod dt_objective;
+mod error;
+pub mod eval;
+pub mod overlay;
+pub mod run;
+mod task;
+
+pub use action_space::ActionSpace;
+pub use algorithm::{IterationRecord, Progress, Timers, Trainer, mix};
+pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
+pub use config::{BufferConfig, ConfigError, DtConfig, OptimConfig, TrainConfig};
+pub use error::{Result, TrainError};
+pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+pub use overlay::{overlay, overlay_file};
+pub use run::{Monitor, TrainOptions, TrainSummary, train};
+pub use task::{build_task, robot_source};
