@@ -4,11 +4,11 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use guro_cli::commands::sim::simulate;
-use guro_train::build_task;
-use guro_log::{RunLog, RunMeta};
 use guro_cli::policy::PolicyKind;
+use guro_log::{RunLog, RunMeta};
 use guro_sim::Task;
 use guro_sim::mujoco_rs::prelude::*;
+use guro_train::build_task;
 use serde_json::Value;
 
 struct Log {

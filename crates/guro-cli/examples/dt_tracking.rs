@@ -24,11 +24,11 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use burn::tensor::Device;
-use guro_train::build_task;
-use guro_train::{ActionSpace, EVAL_SEED_BASE};
 use guro_dt::Actor;
 use guro_mpc::{Mppi, MppiConfig};
 use guro_sim::{Task, World};
+use guro_train::build_task;
+use guro_train::{ActionSpace, EVAL_SEED_BASE};
 
 fn rms(a: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);

@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use clap::ValueEnum;
 use guro_mpc::crawl::{CrawlConfig, ForceCrawl};
-use guro_sim::{Data, LocomotionTask, SimRng};
+use guro_sim::{BoxError, Controller, Data, LocomotionTask, SimRng, Task, World};
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
@@ -74,6 +74,13 @@ impl Policy {
             (PolicyKind::Random, _) => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
             _ => out.iter_mut().for_each(|a| *a = 0.0),
         }
+    }
+}
+
+impl Controller for Policy {
+    fn act(&mut self, _task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
+        Policy::act(self, world.data_mut(), action);
+        Ok(())
     }
 }
 

@@ -3,6 +3,7 @@
 //! - [`RunLog`]: a self-contained MCAP log that opens in Foxglove and replays exactly with
 //!   MuJoCo (the compiled model is attached): `/sim/state`, `/tf`, `/scene`, `/episode`,
 //!   `/log` and any extra JSON topic such as `/train/scalars`.
+//! - [`EpisodeLog`]: a run log as an observer of [`guro_sim::run_episode`].
 //! - [`atomic`]: files written to a temporary sibling and renamed, so a crash never leaves a
 //!   half-written file.
 //! - [`plot`]: PNG line charts (learning curves).
@@ -19,7 +20,7 @@
 //! let mut log = RunLog::create(&dir.path().join("run.mcap"), task.as_ref(), &meta)?;
 //! let mut world = World::new(task.as_ref(), 0, 0);
 //! let (action, mut scratch) = (vec![0.0; task.act_dim()], Vec::new());
-//! log.control_step(task.as_ref(), &mut world, &action, &mut scratch)?;
+//! log.control_step(task.as_ref(), &mut world, &action, &mut scratch, 0)?;
 //! log.log(0, Level::Info, "one step")?;
 //! let path = log.finish()?;
 //! assert!(std::fs::metadata(path)?.len() > 0);
@@ -29,6 +30,7 @@
 
 pub mod atomic;
 mod error;
+mod observer;
 pub mod plot;
 mod scene;
 pub mod schemas;
@@ -36,4 +38,5 @@ mod writer;
 
 pub use atomic::{commit_atomic, open_atomic, write_atomic};
 pub use error::{Cause, Context, ContextError, LogError, Result, error_chain};
+pub use observer::EpisodeLog;
 pub use writer::{Level, RunLog, RunMeta, ns};

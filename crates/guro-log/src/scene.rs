@@ -107,4 +107,3 @@ fn hfield_triangles(model: &MjModel, g: usize, pose: &Value, color: &Value) -> O
     }
     Some(json!({ "pose": pose, "points": points, "color": color, "colors": [], "indices": [] }))
 }
-

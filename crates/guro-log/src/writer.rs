@@ -170,7 +170,9 @@ impl RunLog {
         self.w().write_metadata(&mcap::records::Metadata { name: "guro.run".into(), metadata: md })?;
 
         let mut mjb = vec![0u8; model.size()];
-        model.save_to_buffer(&mut mjb).map_err(|e| crate::ContextError::msg(format!("cannot serialise the model: {e}")))?;
+        model
+            .save_to_buffer(&mut mjb)
+            .map_err(|e| crate::ContextError::msg(format!("cannot serialise the model: {e}")))?;
         self.attach("model.mjb", "application/x-mujoco-mjb", &mjb)?;
         self.attach("scene.xml", "application/xml", task.scene_xml().as_bytes())?;
         for (name, contents) in task.included_files() {
@@ -300,29 +302,14 @@ impl RunLog {
         self.tf(t_ns, data)
     }
 
-    /// Logs the control step `world` is about to take with `action`: its state before the
-    /// step and the control the step will apply (applying `action` to `world`'s controls,
-    /// which the step itself does again, identically). `scratch` holds the state vector.
+    /// Logs the control step `world` is about to take with `action` in episode number
+    /// `episode`: its state before the step and the control the step will apply (applying
+    /// `action` to `world`'s controls, which the step itself does again, identically).
+    /// `scratch` holds the state vector.
     ///
     /// # Errors
     /// MCAP errors.
     pub fn control_step(
-        &mut self,
-        task: &dyn Task,
-        world: &mut World,
-        action: &[f64],
-        scratch: &mut Vec<f64>,
-    ) -> Result<()> {
-        let episode = world.episodes();
-        self.control_step_numbered(task, world, action, scratch, episode)
-    }
-
-    /// [`RunLog::control_step`] with the `episode` number given by the caller (e.g. episode
-    /// i of an evaluation, each in a fresh world).
-    ///
-    /// # Errors
-    /// MCAP errors.
-    pub fn control_step_numbered(
         &mut self,
         task: &dyn Task,
         world: &mut World,
@@ -335,25 +322,6 @@ impl RunLog {
         task.apply_action(world.data_mut(), action);
         let ctrl = world.data().ctrl().to_vec();
         self.sim_state(t_ns, world.data(), scratch, &ctrl, json!({ "step": world.episode_step(), "episode": episode }))
-    }
-
-    /// Logs the end of an episode: the final state (so the last transition replays too), the
-    /// metrics on `/episode` (with `extra` fields) and a `/log` line.
-    ///
-    /// # Errors
-    /// MCAP errors.
-    pub fn episode_end(
-        &mut self,
-        world: &World,
-        metrics: &EpisodeMetrics,
-        scratch: &mut Vec<f64>,
-        extra: Value,
-    ) -> Result<()> {
-        let episode = world.episodes().saturating_sub(1);
-        let t_ns = self.final_state(world, scratch, episode)?;
-        self.episode(t_ns, episode, metrics, extra)?;
-        let level = if metrics.fell { Level::Warning } else { Level::Info };
-        self.log(t_ns, level, &format!("episode {episode} ended: {metrics:?}"))
     }
 
     /// Logs the final state of episode `episode` on `/sim/state` (marked `final`), so the last
@@ -465,4 +433,3 @@ impl Drop for RunLog {
         }
     }
 }
-

@@ -11,42 +11,16 @@ fn main() {
     let w = task.config().cost;
     let mut mppi = Mppi::new(task.clone(), MppiConfig::default()).unwrap();
     let mut world = World::new(task.as_ref(), 0, 0);
-    let mut sum = [0.0; 12];
-    let names = [
-        "forward_velocity",
-        "lateral_velocity",
-        "yaw_rate",
-        "height",
-        "upright",
-        "posture",
-        "effort",
-        "action_rate",
-        "foot_slip",
-        "balance",
-        "gait",
-        "fall",
-    ];
+    let mut sum = [0.0; 13];
+    let mut names = [""; 13];
     for _ in 0..steps {
         let last = world.last_action().to_vec();
         let a = mppi.plan(world.data(), &last).unwrap().action.clone();
         world.step_no_reset(task.as_ref(), &a);
-        let t = task.cost_terms(world.data(), &a, &last);
-        let v = [
-            w.forward_velocity * t.forward_velocity,
-            w.lateral_velocity * t.lateral_velocity,
-            w.yaw_rate * t.yaw_rate,
-            w.height * t.height,
-            w.upright * t.upright,
-            w.posture * t.posture,
-            w.effort * t.effort,
-            w.action_rate * t.action_rate,
-            w.foot_slip * t.foot_slip,
-            w.balance * t.balance,
-            w.gait * t.gait,
-            w.fall * t.fall,
-        ];
-        for (s, x) in sum.iter_mut().zip(v) {
+        let terms = task.cost_terms(world.data(), &a, &last).contributions(&w);
+        for ((s, n), (name, x)) in sum.iter_mut().zip(names.iter_mut()).zip(terms) {
             *s += x / steps as f64;
+            *n = name;
         }
     }
     for (n, s) in names.iter().zip(sum) {

@@ -587,6 +587,19 @@ impl ForceCrawl {
     }
 }
 
+/// The crawl drives an episode like any controller.
+impl guro_sim::Controller for ForceCrawl {
+    fn act(
+        &mut self,
+        _task: &dyn guro_sim::Task,
+        world: &mut guro_sim::World,
+        action: &mut [f64],
+    ) -> Result<(), guro_sim::BoxError> {
+        ForceCrawl::act(self, world.data_mut(), action);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -25,7 +25,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use guro_sim::mujoco_rs::prelude::*;
-use guro_sim::{Data, SimRng, Task, new_data, state};
+use guro_sim::{Data, SimRng, Task, World, new_data, state};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
@@ -300,6 +300,12 @@ impl Mppi {
         }
     }
 
+    /// The plan of the last call to [`Mppi::plan`] (empty before the first).
+    #[must_use]
+    pub fn last_plan(&self) -> &Plan {
+        &self.plan
+    }
+
     /// Plans from the state in `data` (the real simulation, or any `MjData` of the task's
     /// model); `last_action` is the action applied in the previous control step. Call once per
     /// executed control step: the previous plan is shifted one step as the warm start.
@@ -558,4 +564,14 @@ fn rollout(
         }
     }
     total + task.terminal_cost(&w.data)
+}
+
+/// MPPI drives an episode: every control step it plans from the world's state and applies the
+/// plan's first action ([`Mppi::last_plan`] holds the rest).
+impl guro_sim::Controller for Mppi {
+    fn act(&mut self, _task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), guro_sim::BoxError> {
+        let plan = self.plan(world.data(), world.last_action())?;
+        action.copy_from_slice(&plan.action);
+        Ok(())
+    }
 }

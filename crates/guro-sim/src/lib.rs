@@ -12,6 +12,8 @@
 //!   four built-in tasks ([`TASK_NAMES`]) from data ([`LocomotionConfig`]).
 //! - [`World`] / [`Worlds`]: one `MjData` per world over a shared `Arc<MjModel>`; batched,
 //!   parallel, auto-resetting, bitwise deterministic whatever the thread count.
+//! - [`run_episode`]: the one episode loop — a [`Controller`] acts, [`Observer`]s (logs,
+//!   recorders) watch.
 //! - [`state`]: `mjSTATE_INTEGRATION` snapshots for planners and logs.
 //!
 //! Timing: control at 50 Hz (`ctrl_dt` 0.02 s) over 5 physics steps of 4 ms; actions in
@@ -32,6 +34,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod episode;
 mod error;
 pub mod leg;
 pub mod locomotion;
@@ -43,6 +46,7 @@ pub mod terrain;
 mod world;
 mod worlds;
 
+pub use episode::{BoxError, Controller, EpisodeError, EpisodeRun, Observer, run_episode};
 pub use error::{Result, SimError};
 pub use locomotion::{
     Command, CostTerms, CostWeights, GaitConfig, GaitPrior, LocomotionConfig, LocomotionTask, PROPRIO_DIM, ResetConfig,

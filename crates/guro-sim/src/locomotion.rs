@@ -480,22 +480,39 @@ pub struct CostTerms {
 }
 
 impl CostTerms {
-    /// The weighted sum ℓ.
+    /// Each term's name and weighted value w_i · term_i, in declaration order (the order of
+    /// the sum ℓ).
+    #[must_use]
+    pub fn contributions(&self, w: &CostWeights) -> [(&'static str, f64); 13] {
+        [
+            ("forward_velocity", w.forward_velocity * self.forward_velocity),
+            ("lateral_velocity", w.lateral_velocity * self.lateral_velocity),
+            ("yaw_rate", w.yaw_rate * self.yaw_rate),
+            ("heading", w.heading * self.heading),
+            ("height", w.height * self.height),
+            ("upright", w.upright * self.upright),
+            ("posture", w.posture * self.posture),
+            ("effort", w.effort * self.effort),
+            ("action_rate", w.action_rate * self.action_rate),
+            ("foot_slip", w.foot_slip * self.foot_slip),
+            ("balance", w.balance * self.balance),
+            ("gait", w.gait * self.gait),
+            ("fall", w.fall * self.fall),
+        ]
+    }
+
+    /// The weighted sum ℓ = Σ_i w_i · term_i.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::{CostTerms, CostWeights};
+    /// let t = CostTerms { forward_velocity: 0.25, fall: 1.0, ..CostTerms::default() };
+    /// let w = CostWeights::default();
+    /// assert_eq!(t.weighted(&w), w.forward_velocity * 0.25 + w.fall);
+    /// ```
     #[must_use]
     pub fn weighted(&self, w: &CostWeights) -> f64 {
-        w.forward_velocity * self.forward_velocity
-            + w.lateral_velocity * self.lateral_velocity
-            + w.yaw_rate * self.yaw_rate
-            + w.heading * self.heading
-            + w.height * self.height
-            + w.upright * self.upright
-            + w.posture * self.posture
-            + w.effort * self.effort
-            + w.action_rate * self.action_rate
-            + w.foot_slip * self.foot_slip
-            + w.balance * self.balance
-            + w.gait * self.gait
-            + w.fall * self.fall
+        self.contributions(w).iter().map(|(_, c)| *c).reduce(|sum, c| sum + c).unwrap_or(0.0)
     }
 }
 

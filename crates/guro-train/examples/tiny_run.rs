@@ -16,7 +16,13 @@ use guro_train::{TrainConfig, Trainer, build_task};
 
 fn main() -> Result<(), guro_train::TrainError> {
     // The task: the `flat` preset with 0.2 s episodes.
-    let mut config = TrainConfig { iterations: 2, episode_seconds: 0.2, updates_per_iteration: 2, batch: 8, ..TrainConfig::default() };
+    let mut config = TrainConfig {
+        iterations: 2,
+        episode_seconds: 0.2,
+        updates_per_iteration: 2,
+        batch: 8,
+        ..TrainConfig::default()
+    };
     config.eval_every = 2;
     config.eval_episodes = 1;
     config.dt.context = 5;

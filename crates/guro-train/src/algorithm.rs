@@ -32,15 +32,16 @@ use guro_dt::{
 };
 use guro_mpc::Mppi;
 use guro_optim::{Optimizer, StepReport};
-use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use guro_sim::{BoxError, Controller, EpisodeMetrics, LocomotionTask, StepOutcome, Task, World, run_episode};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::ActionSpace;
 use crate::buffer::{ReplayBuffer, TrajectoryKind};
-use crate::config::TrainConfig;
-use crate::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+use crate::config::{BufferConfig, TrainConfig};
 use crate::dt_objective::DtBatch;
+use crate::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 
 /// Wall-clock time spent in each part of training (s).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -257,18 +258,9 @@ impl Trainer {
     /// is executed instead at that fraction of the steps; the stored actions are MPPI's either way.
     fn rollout_mppi(&self, k: usize, episode_seed: u64, stop: &AtomicBool) -> Result<Option<Rollout>> {
         let task = &self.task;
-        let (od, ad) = (task.obs_dim(), task.act_dim());
         let mut mppi_cfg = self.config.mppi.clone();
         mppi_cfg.seed = episode_seed;
-        let mut mppi = Mppi::new(task.clone(), mppi_cfg)?;
-        let mut world = World::new(task.as_ref(), episode_seed, 0);
-        let every = self.config.buffer.prediction_every;
-        let mut episode =
-            Trajectory { states: Vec::new(), actions: Vec::new(), rewards: Vec::new(), start_timestep: 0 };
-        let mut predictions = Vec::new();
-        let mut obs = vec![0.0; od];
-        let (mut sim_s, mut plan_s, mut planner_steps) = (0.0, 0.0, 0);
-        let mut actor = match &self.normalizer {
+        let actor = match &self.normalizer {
             Some(n) if self.config.dagger > 0.0 && k >= self.config.dagger_start => Some(
                 Actor::new(
                     self.model.valid(),
@@ -281,60 +273,35 @@ impl Trainer {
             ),
             _ => None,
         };
-        let mut coin = ChaCha8Rng::seed_from_u64(mix(episode_seed, k as u64, 3));
-        let mut reward = 0.0;
-        let metrics = loop {
-            if stop.load(Ordering::Relaxed) {
-                return Ok(None);
-            }
-            let t0 = Instant::now();
-            let plan = mppi.plan(world.data(), world.last_action())?;
-            plan_s += t0.elapsed().as_secs_f64();
-            planner_steps += plan.physics_steps;
-            let step = world.episode_step();
-            let (space, time) = (self.config.action_space, world.data().time());
-            if self.config.buffer.store_predictions && step.is_multiple_of(every) {
-                let horizon = plan.costs.len();
-                let mut actions = plan.actions[..horizon * ad].to_vec();
-                for (j, a) in actions.chunks_mut(ad).enumerate() {
-                    space.label(task.as_ref(), time + j as f64 * task.ctrl_dt(), a);
-                }
-                predictions.push(Trajectory {
-                    states: plan.observations[..horizon * od].iter().map(|&v| v as f32).collect(),
-                    actions: actions.iter().map(|&v| v as f32).collect(),
-                    rewards: plan.costs.iter().map(|&c| -c as f32).collect(),
-                    start_timestep: step,
-                });
-            }
-            let mut label = plan.action.clone();
-            space.label(task.as_ref(), time, &mut label);
-            world.observe(task.as_ref(), &mut obs);
-            // the behaviour policy's time includes the DT's when it takes part
-            let t0 = Instant::now();
-            let own = actor.as_mut().and_then(|actor| {
-                let mut own = actor.act(&obs, reward);
-                if coin.random::<f64>() < self.config.dagger {
-                    space.execute(task.as_ref(), time, &mut own);
-                    Some(own)
-                } else {
-                    actor.record_action(&label);
-                    None
-                }
-            });
-            plan_s += t0.elapsed().as_secs_f64();
-            let t1 = Instant::now();
-            let out = world.step_no_reset(task.as_ref(), own.as_deref().unwrap_or(&plan.action));
-            sim_s += t1.elapsed().as_secs_f64();
-            reward = out.reward;
-            episode.states.extend(obs.iter().map(|&v| v as f32));
-            episode.actions.extend(label.iter().map(|&v| v as f32));
-            episode.rewards.push(out.reward as f32);
-            if let Some(m) = out.finished {
-                break m;
-            }
+        let mut behaviour = Behaviour {
+            mppi: Mppi::new(task.clone(), mppi_cfg)?,
+            actor,
+            coin: ChaCha8Rng::seed_from_u64(mix(episode_seed, k as u64, 3)),
+            dagger: self.config.dagger,
+            space: self.config.action_space,
+            buffer: self.config.buffer,
+            stop,
+            obs: vec![0.0; task.obs_dim()],
+            reward: 0.0,
+            episode: Trajectory { states: Vec::new(), actions: Vec::new(), rewards: Vec::new(), start_timestep: 0 },
+            predictions: Vec::new(),
+            planner_steps: 0,
         };
-        let env_steps = (metrics.length * task.substeps()) as u64;
-        Ok(Some(Rollout { episode, predictions, metrics, env_steps, planner_steps, sim_s, plan_s }))
+        let run = match run_episode(task.as_ref(), episode_seed, &mut behaviour, &mut []) {
+            Ok(run) => run,
+            Err(_) if stop.load(Ordering::Relaxed) => return Ok(None),
+            Err(e) => return Err(e.into()),
+        };
+        let metrics = run.metrics;
+        Ok(Some(Rollout {
+            episode: behaviour.episode,
+            predictions: behaviour.predictions,
+            metrics,
+            env_steps: (metrics.length * task.substeps()) as u64,
+            planner_steps: behaviour.planner_steps,
+            sim_s: run.step_s,
+            plan_s: run.act_s.iter().sum(),
+        }))
     }
 
     /// Line 6: normalises the observations (fitting the normaliser on the first data seen) and
@@ -406,7 +373,7 @@ impl Trainer {
             &self.model.valid(),
             &self.dt_config,
             &normalizer,
-            &self.task,
+            self.task.as_ref(),
             &seeds,
             self.target_return(),
             self.config.gamma,
@@ -444,5 +411,75 @@ impl Trainer {
             buffer_steps: counts.episode_steps + counts.prediction_steps,
             eval,
         }
+    }
+}
+
+/// The behaviour policy of line 5: MPPI plans at every state, and its action (or, with DAgger,
+/// sometimes the DT's) is executed. Records the episode (observations, MPPI's actions as the
+/// DT's labels, rewards) and the predicted trajectories that go into 𝒟.
+struct Behaviour<'a> {
+    mppi: Mppi,
+    actor: Option<Actor>,
+    coin: ChaCha8Rng,
+    dagger: f64,
+    space: ActionSpace,
+    buffer: BufferConfig,
+    stop: &'a AtomicBool,
+    obs: Vec<f64>,
+    reward: f64,
+    episode: Trajectory,
+    predictions: Vec<Trajectory>,
+    planner_steps: u64,
+}
+
+/// The rollout was stopped (Ctrl-C).
+#[derive(Debug, thiserror::Error)]
+#[error("stopped")]
+struct Stopped;
+
+impl Controller for Behaviour<'_> {
+    fn act(&mut self, task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err(Box::new(Stopped));
+        }
+        let (od, ad) = (task.obs_dim(), task.act_dim());
+        let plan = self.mppi.plan(world.data(), world.last_action())?;
+        self.planner_steps += plan.physics_steps;
+        let step = world.episode_step();
+        let (space, time) = (self.space, world.data().time());
+        if self.buffer.store_predictions && step.is_multiple_of(self.buffer.prediction_every) {
+            let horizon = plan.costs.len();
+            let mut actions = plan.actions[..horizon * ad].to_vec();
+            for (j, a) in actions.chunks_mut(ad).enumerate() {
+                space.label(task, time + j as f64 * task.ctrl_dt(), a);
+            }
+            self.predictions.push(Trajectory {
+                states: plan.observations[..horizon * od].iter().map(|&v| v as f32).collect(),
+                actions: actions.iter().map(|&v| v as f32).collect(),
+                rewards: plan.costs.iter().map(|&c| -c as f32).collect(),
+                start_timestep: step,
+            });
+        }
+        let mut label = plan.action.clone();
+        space.label(task, time, &mut label);
+        action.copy_from_slice(&plan.action);
+        world.observe(task, &mut self.obs);
+        if let Some(actor) = self.actor.as_mut() {
+            let mut own = actor.act(&self.obs, self.reward);
+            if self.coin.random::<f64>() < self.dagger {
+                space.execute(task, time, &mut own);
+                action.copy_from_slice(&own);
+            } else {
+                actor.record_action(&label);
+            }
+        }
+        self.episode.states.extend(self.obs.iter().map(|&v| v as f32));
+        self.episode.actions.extend(label.iter().map(|&v| v as f32));
+        Ok(())
+    }
+
+    fn after_step(&mut self, outcome: &StepOutcome) {
+        self.reward = outcome.reward;
+        self.episode.rewards.push(outcome.reward as f32);
     }
 }

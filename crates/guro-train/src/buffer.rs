@@ -8,8 +8,8 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::error::{Context, Result};
-use guro_log::bail;
 use guro_dt::Trajectory;
+use guro_log::bail;
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 

@@ -15,9 +15,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Context, ContextError, Result};
-use guro_log::{bail, write_atomic};
 use burn::module::ParamId;
 use guro_dt::checkpoint::CheckpointMeta;
+use guro_log::{bail, write_atomic};
 use guro_optim::OptimizerState;
 use guro_sim::Task;
 use safetensors::tensor::{Dtype, TensorView};
@@ -67,7 +67,8 @@ pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
         }),
     };
     guro_dt::checkpoint::save(&tmp.join("model.ckpt"), &trainer.model, &meta)?;
-    let state = trainer.optimizer.state().map_err(|e| ContextError::msg(format!("cannot serialise the optimiser: {e}")))?;
+    let state =
+        trainer.optimizer.state().map_err(|e| ContextError::msg(format!("cannot serialise the optimiser: {e}")))?;
     save_optimizer(&tmp.join("optimizer.safetensors"), &state)?;
     trainer.buffer.save(&tmp.join("buffer.safetensors"))?;
     let file = TrainerFile { task: trainer.task.name().into(), seed: trainer.seed, progress: trainer.progress };

@@ -18,6 +18,9 @@ pub enum TrainError {
     /// Building the task or its worlds.
     #[error(transparent)]
     Sim(#[from] guro_sim::SimError),
+    /// An episode's controller or observer (e.g. writing the evaluation log).
+    #[error(transparent)]
+    Episode(#[from] guro_sim::EpisodeError),
     /// The planner.
     #[error(transparent)]
     Mpc(#[from] guro_mpc::MpcError),

@@ -4,12 +4,12 @@
 use crate::error::Result;
 use burn::tensor::Device;
 use guro_dt::{Actor, DecisionTransformer, DecisionTransformerConfig, ObsNormalizer};
-use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use guro_sim::{BoxError, Controller, EpisodeMetrics, StepOutcome, Task, World, run_episode};
 use serde::Serialize;
 use serde_json::json;
 
 use crate::ActionSpace;
-use guro_log::{Level, RunLog};
+use guro_log::{EpisodeLog, Level, RunLog};
 
 /// World seeds of the held-out evaluation episodes start here; training rollouts use seeds
 /// below it, so evaluation never replays a start state the DT was trained on.
@@ -83,7 +83,7 @@ pub fn evaluate(
     model: &DecisionTransformer,
     config: &DecisionTransformerConfig,
     normalizer: &ObsNormalizer,
-    task: &LocomotionTask,
+    task: &dyn Task,
     seeds: &[u64],
     target_return: f64,
     gamma: f64,
@@ -91,48 +91,61 @@ pub fn evaluate(
     device: &Device,
     mut log: Option<EvalLog<'_>>,
 ) -> Result<Vec<EpisodeMetrics>> {
-    let mut actor =
-        Actor::new(model.clone(), normalizer.clone(), config, target_return as f32, device).with_discount(gamma as f32);
-    let mut obs = vec![0.0; task.obs_dim()];
-    let mut scratch = Vec::new();
+    let mut dt = DtController {
+        actor: Actor::new(model.clone(), normalizer.clone(), config, target_return as f32, device)
+            .with_discount(gamma as f32),
+        action_space,
+        obs: vec![0.0; task.obs_dim()],
+        reward: 0.0,
+    };
     let mut out = Vec::with_capacity(seeds.len());
     for (i, &seed) in seeds.iter().enumerate() {
-        actor.reset(target_return as f32);
-        let mut world = World::new(task, seed, 0);
-        let mut reward = 0.0;
-        let mut logging = log.as_mut().filter(|l| i < l.episodes);
-        if let Some(l) = logging.as_mut() {
-            l.log.set_time_offset(*l.clock_ns);
-            l.log.log(
-                0,
-                Level::Info,
-                &format!("evaluation episode {i} (world seed {seed}), target return {target_return:.3}"),
-            )?;
-        }
-        let metrics = loop {
-            world.observe(task, &mut obs);
-            let mut action = actor.act(&obs, reward);
-            action_space.execute(task, world.data().time(), &mut action);
-            if let Some(l) = logging.as_mut() {
-                l.log.control_step_numbered(task, &mut world, &action, &mut scratch, i as u64)?;
+        dt.actor.reset(target_return as f32);
+        dt.reward = 0.0;
+        let run = match log.as_mut().filter(|l| i < l.episodes) {
+            Some(l) => {
+                l.log.set_time_offset(*l.clock_ns);
+                l.log.log(
+                    0,
+                    Level::Info,
+                    &format!("evaluation episode {i} (world seed {seed}), target return {target_return:.3}"),
+                )?;
+                let mut extra = json!({ "controller": "dt", "world_seed": seed, "target_return": target_return });
+                if let (serde_json::Value::Object(e), serde_json::Value::Object(x)) = (&mut extra, l.extra.clone()) {
+                    e.extend(x);
+                }
+                let mut observer = EpisodeLog::new(l.log, i as u64, extra);
+                let run = run_episode(task, seed, &mut dt, &mut [&mut observer])?;
+                *l.clock_ns += observer.end_ns().unwrap_or(0) + 1_000_000_000;
+                l.log.set_time_offset(0);
+                run
             }
-            let step = world.step_no_reset(task, &action);
-            reward = step.reward;
-            if let Some(m) = step.finished {
-                break m;
-            }
+            None => run_episode(task, seed, &mut dt, &mut [])?,
         };
-        if let Some(l) = logging.as_mut() {
-            let t_ns = l.log.final_state(&world, &mut scratch, i as u64)?;
-            let mut extra = json!({ "controller": "dt", "world_seed": seed, "target_return": target_return });
-            if let (serde_json::Value::Object(e), serde_json::Value::Object(x)) = (&mut extra, l.extra.clone()) {
-                e.extend(x);
-            }
-            l.log.episode(t_ns, i as u64, &metrics, extra)?;
-            *l.clock_ns += t_ns + 1_000_000_000;
-            l.log.set_time_offset(0);
-        }
-        out.push(metrics);
+        out.push(run.metrics);
     }
     Ok(out)
+}
+
+/// The DT acting alone: the mean action for the observation history, conditioned on the
+/// return-to-go that the rewards so far leave, read in its action space.
+struct DtController {
+    actor: Actor,
+    action_space: ActionSpace,
+    obs: Vec<f64>,
+    reward: f64,
+}
+
+impl Controller for DtController {
+    fn act(&mut self, task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
+        world.observe(task, &mut self.obs);
+        let mut a = self.actor.act(&self.obs, self.reward);
+        self.action_space.execute(task, world.data().time(), &mut a);
+        action.copy_from_slice(&a);
+        Ok(())
+    }
+
+    fn after_step(&mut self, outcome: &StepOutcome) {
+        self.reward = outcome.reward;
+    }
 }

@@ -25,9 +25,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::algorithm::{IterationRecord, Trainer};
+use crate::checkpoint;
 use crate::config::TrainConfig;
 use crate::eval::{EvalLog, EvalSummary};
-use crate::checkpoint;
 use guro_log::{Level, RunLog, RunMeta, write_atomic};
 
 /// What `guro train` was asked to do.

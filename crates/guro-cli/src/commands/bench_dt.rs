@@ -20,8 +20,8 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::BenchDtArgs;
-use guro_train::dt_objective::DtBatch;
 use crate::report::{self, median};
+use guro_train::dt_objective::DtBatch;
 
 /// What `guro bench dt --json` prints.
 #[derive(Debug, Serialize)]

@@ -19,8 +19,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::cli::BenchOptimArgs;
-use guro_train::dt_objective::DtBatch;
 use crate::report;
+use guro_train::dt_objective::DtBatch;
 
 const SD: usize = 48;
 const AD: usize = 12;

@@ -7,8 +7,8 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::EvalArgs;
-use guro_log::{RunLog, RunMeta};
 use crate::report;
+use guro_log::{RunLog, RunMeta};
 use guro_train::{ActionSpace, EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 
 /// What `guro eval --json` prints.
@@ -38,8 +38,7 @@ pub struct EvalReport {
 /// do not fit the task, unwritable log path (checked before running).
 pub fn run(args: &EvalArgs) -> Result<()> {
     let path = if args.checkpoint.is_dir() { args.checkpoint.join("model.ckpt") } else { args.checkpoint.clone() };
-    let task =
-        guro_train::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?;
+    let task = guro_train::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?;
     let device = Device::flex();
     let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
     if meta.config.state_dim != task.obs_dim() || meta.config.act_dim != task.act_dim() {

@@ -5,13 +5,13 @@ use std::time::Instant;
 
 use anyhow::Result;
 use guro_mpc::{Mppi, MppiConfig, Plan};
-use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use guro_sim::{BoxError, EpisodeMetrics, LocomotionTask, Observer, Task, World, run_episode};
 use serde::Serialize;
 use serde_json::{Value, json};
 
 use crate::cli::{MpcArgs, MppiFlags};
-use guro_log::{Level, RunLog, RunMeta, ns};
 use crate::report::{self, median, percentile};
+use guro_log::{EpisodeLog, Level, RunLog, RunMeta, ns};
 
 /// What `guro mpc --json` prints.
 #[derive(Debug, Serialize)]
@@ -185,39 +185,45 @@ pub fn drive(
     task: &Arc<LocomotionTask>,
     cfg: MppiConfig,
     seed: u64,
-    mut log: Option<&mut RunLog>,
+    log: Option<&mut RunLog>,
 ) -> Result<(EpisodeMetrics, Vec<f64>, u64)> {
     let mut mppi = Mppi::new(task.clone(), cfg)?;
-    let mut world = World::new(task.as_ref(), seed, 0);
-    let mut plan_ms = Vec::with_capacity(task.max_steps());
-    let mut state = Vec::new();
-    let mut planner_steps = 0;
-    if let Some(l) = log.as_deref_mut() {
-        l.add_topic("/mpc/plan", "guro.MpcPlan", &guro_log::schemas::object("guro.MpcPlan"))?;
-        l.log(0, Level::Info, &format!("guro mpc: task {} seed {seed}", task.name()))?;
+    let mut count = PlannerSteps(0);
+    let run = match log {
+        Some(l) => {
+            l.add_topic("/mpc/plan", "guro.MpcPlan", &guro_log::schemas::object("guro.MpcPlan"))?;
+            l.log(0, Level::Info, &format!("guro mpc: task {} seed {seed}", task.name()))?;
+            let extra = json!({ "task": task.name(), "seed": seed, "controller": "mppi" });
+            let mut observer = PlanLog(EpisodeLog::new(l, 0, extra));
+            run_episode(task.as_ref(), seed, &mut mppi, &mut [&mut count, &mut observer])
+        }
+        None => run_episode(task.as_ref(), seed, &mut mppi, &mut [&mut count]),
+    }?;
+    let plan_ms = run.act_s.iter().map(|s| s * 1e3).collect();
+    Ok((run.metrics, plan_ms, count.0))
+}
+
+/// Counts the planning model's physics steps.
+struct PlannerSteps(u64);
+
+impl Observer<Mppi> for PlannerSteps {
+    fn before_step(&mut self, _: &dyn Task, _: &mut World, mppi: &Mppi, _: &[f64]) -> Result<(), BoxError> {
+        self.0 += mppi.last_plan().physics_steps;
+        Ok(())
     }
-    loop {
-        let t0 = Instant::now();
-        let plan = mppi.plan(world.data(), world.last_action())?;
-        plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        planner_steps += plan.physics_steps;
-        let action = plan.action.clone();
-        if let Some(l) = log.as_deref_mut() {
-            log_plan(l, ns(world.data().time()), plan, world.episode_step())?;
-            l.control_step(task.as_ref(), &mut world, &action, &mut state)?;
-        }
-        let out = world.step_no_reset(task.as_ref(), &action);
-        if let Some(m) = out.finished {
-            if let Some(l) = log.as_deref_mut() {
-                l.episode_end(
-                    &world,
-                    &m,
-                    &mut state,
-                    json!({ "task": task.name(), "seed": seed, "controller": "mppi" }),
-                )?;
-            }
-            return Ok((m, plan_ms, planner_steps));
-        }
+}
+
+/// The episode log plus every plan: `/mpc/plan` and the planned base path in `/scene`.
+struct PlanLog<'a>(EpisodeLog<'a>);
+
+impl Observer<Mppi> for PlanLog<'_> {
+    fn before_step(&mut self, task: &dyn Task, world: &mut World, mppi: &Mppi, action: &[f64]) -> Result<(), BoxError> {
+        log_plan(self.0.log(), ns(world.data().time()), mppi.last_plan(), world.episode_step())?;
+        self.0.before_step(task, world, mppi, action)
+    }
+
+    fn episode_end(&mut self, task: &dyn Task, world: &World, metrics: &EpisodeMetrics) -> Result<(), BoxError> {
+        Observer::<Mppi>::episode_end(&mut self.0, task, world, metrics)
     }
 }
 

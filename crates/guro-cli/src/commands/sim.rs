@@ -5,14 +5,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use guro_sim::mujoco_rs::prelude::MjtDisableBit;
-use guro_sim::{EpisodeMetrics, LocomotionTask, Task, World};
+use guro_sim::{EpisodeMetrics, LocomotionTask, Task, run_episode};
 use serde::Serialize;
 use serde_json::json;
 
 use crate::cli::SimArgs;
-use guro_log::{Level, RunLog, RunMeta};
 use crate::policy::{Policy, PolicyKind};
 use crate::report;
+use guro_log::{EpisodeLog, Level, RunLog, RunMeta};
 
 /// What `guro sim --json` prints.
 #[derive(Debug, Serialize)]
@@ -42,7 +42,8 @@ pub struct SimReport {
 /// Bad task or robot, unwritable log path (checked before simulating), I/O errors.
 pub fn run(args: &SimArgs) -> Result<()> {
     let ep = &args.episode;
-    let mut task = guro_train::build_task(&ep.task, ep.seed, ep.seconds, ep.robot.as_deref(), ep.task_config.as_deref())?;
+    let mut task =
+        guro_train::build_task(&ep.task, ep.seed, ep.seconds, ep.robot.as_deref(), ep.task_config.as_deref())?;
     if args.policy == PolicyKind::Zero {
         let model = task.model_mut().context("model is shared")?;
         model.opt_mut().disableflags |= MjtDisableBit::mjDSBL_ACTUATION as i32;
@@ -101,31 +102,17 @@ pub fn simulate(
     task: &Arc<LocomotionTask>,
     seed: u64,
     policy: PolicyKind,
-    mut log: Option<&mut RunLog>,
+    log: Option<&mut RunLog>,
 ) -> Result<EpisodeMetrics> {
-    let mut world = World::new(task.as_ref(), seed, 0);
     let mut policy = Policy::new(policy, seed, task)?;
-    let mut action = vec![0.0; task.act_dim()];
-    let mut state = Vec::new();
-    if let Some(l) = log.as_deref_mut() {
-        l.log(0, Level::Info, &format!("guro sim: task {} seed {seed}", task.name()))?;
-    }
-    loop {
-        policy.act(world.data_mut(), &mut action);
-        if let Some(l) = log.as_deref_mut() {
-            l.control_step(task.as_ref(), &mut world, &action, &mut state)?;
+    let run = match log {
+        Some(l) => {
+            l.log(0, Level::Info, &format!("guro sim: task {} seed {seed}", task.name()))?;
+            let extra = json!({ "task": task.name(), "seed": seed, "policy": policy.kind().name() });
+            let mut observer = EpisodeLog::new(l, 0, extra);
+            run_episode(task.as_ref(), seed, &mut policy, &mut [&mut observer])
         }
-        let out = world.step_no_reset(task.as_ref(), &action);
-        if let Some(m) = out.finished {
-            if let Some(l) = log.as_deref_mut() {
-                l.episode_end(
-                    &world,
-                    &m,
-                    &mut state,
-                    json!({ "task": task.name(), "seed": seed, "policy": policy.kind().name() }),
-                )?;
-            }
-            return Ok(m);
-        }
-    }
+        None => run_episode(task.as_ref(), seed, &mut policy, &mut []),
+    };
+    Ok(run?.metrics)
 }

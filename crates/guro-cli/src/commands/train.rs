@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Result;
 
 use crate::cli::TrainArgs;
-use crate::report;
 use crate::progress::BarMonitor;
+use crate::report;
 use guro_train::{TrainOptions, train};
 
 /// Runs `guro train`. The first Ctrl-C finishes the write in progress, saves a resumable
