@@ -5,6 +5,9 @@
 //! returns the action to apply *and* the predicted locally optimal trajectory (actions,
 //! states, observations, stage costs) that the Decision Transformer learns from.
 //!
+//! [`Planner`] is the interface (plan, last plan, reset); MPPI implements it and, as every
+//! planner should, guro-sim's `Controller`, so `guro_sim::run_episode` drives it.
+//!
 //! The planner sees only `&dyn Task` (MJPC's separation): costs are the task's stage cost ℓ
 //! (the negative reward) plus its terminal cost. See [`mppi`] for the algorithm and
 //! [`MppiConfig`] for the settings and defaults.
@@ -32,11 +35,13 @@
 mod config;
 pub mod crawl;
 pub mod mppi;
+mod planner;
 pub mod spline;
 
 pub use config::{Cone, Interpolation, MppiConfig};
 pub use crawl::{CrawlConfig, ForceCrawl};
 pub use mppi::{IterationStats, Mppi, Plan, PlanTimings};
+pub use planner::Planner;
 
 /// Errors of the planner.
 #[derive(Debug, thiserror::Error)]

@@ -32,7 +32,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::spline::{interpolate, shift};
-use crate::{MpcError, MppiConfig};
+use crate::{MpcError, MppiConfig, Planner};
 
 /// Statistics of one refinement iteration.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -300,12 +300,6 @@ impl Mppi {
         }
     }
 
-    /// The plan of the last call to [`Mppi::plan`] (empty before the first).
-    #[must_use]
-    pub fn last_plan(&self) -> &Plan {
-        &self.plan
-    }
-
     /// Plans from the state in `data` (the real simulation, or any `MjData` of the task's
     /// model); `last_action` is the action applied in the previous control step. Call once per
     /// executed control step: the previous plan is shifted one step as the warm start.
@@ -566,8 +560,22 @@ fn rollout(
     total + task.terminal_cost(&w.data)
 }
 
+impl Planner for Mppi {
+    fn plan(&mut self, data: &Data, last_action: &[f64]) -> Result<&Plan, MpcError> {
+        Mppi::plan(self, data, last_action)
+    }
+
+    fn last_plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    fn reset(&mut self) {
+        Mppi::reset(self);
+    }
+}
+
 /// MPPI drives an episode: every control step it plans from the world's state and applies the
-/// plan's first action ([`Mppi::last_plan`] holds the rest).
+/// plan's first action ([`Planner::last_plan`] holds the rest).
 impl guro_sim::Controller for Mppi {
     fn act(&mut self, _task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), guro_sim::BoxError> {
         let plan = self.plan(world.data(), world.last_action())?;

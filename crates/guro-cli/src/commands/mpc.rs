@@ -4,7 +4,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use guro_mpc::{Mppi, MppiConfig, Plan};
+use guro_mpc::{Mppi, MppiConfig, Plan, Planner};
 use guro_sim::{BoxError, EpisodeMetrics, LocomotionTask, Observer, Task, World, run_episode};
 use serde::Serialize;
 use serde_json::{Value, json};
