@@ -1,0 +1,401 @@
+//! The data of a locomotion task: terrain, command, cost weights, gait, termination, reset,
+//! and the presets of the four tasks with their validation.
+
+use serde::{Deserialize, Serialize};
+
+use crate::terrain::{TerrainConfig, TerrainKind};
+use crate::{Result, SimError};
+
+/// The names of the built-in tasks.
+pub const TASK_NAMES: [&str; 4] = ["flat", "uneven", "stairs", "incline"];
+
+/// Height-scan grid (in the trunk's yaw frame).
+/// Terrain samples along [`GaitConfig::clearance_lookahead`], evenly spaced: 2 cm apart at the
+/// stairs' 0.08 m, so no riser is skipped for lookaheads up to four times the shortest tread.
+pub(super) const LOOKAHEAD_POINTS: usize = 4;
+pub(super) const SCAN_X: [f64; 7] = [-0.3, -0.15, 0.0, 0.15, 0.3, 0.45, 0.6];
+pub(super) const SCAN_Y: [f64; 3] = [-0.15, 0.0, 0.15];
+/// Number of height-scan values.
+pub const SCAN_POINTS: usize = SCAN_X.len() * SCAN_Y.len();
+/// Observation size without the height scan.
+pub const PROPRIO_DIM: usize = 50;
+
+/// Velocity command (body frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Command {
+    /// Forward velocity (m/s).
+    pub vx: f64,
+    /// Lateral velocity (m/s).
+    pub vy: f64,
+    /// Yaw rate (rad/s).
+    pub yaw_rate: f64,
+}
+
+impl Default for Command {
+    fn default() -> Self {
+        Self { vx: 0.5, vy: 0.0, yaw_rate: 0.0 }
+    }
+}
+
+/// Weights of the stage cost ℓ (see the [module docs](self) for the formula).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CostWeights {
+    /// w_vx, forward-velocity tracking. Default 5.0.
+    pub forward_velocity: f64,
+    /// w_vy, lateral velocity. Default 1.0.
+    pub lateral_velocity: f64,
+    /// w_yaw, yaw-rate tracking. Default 0.5.
+    pub yaw_rate: f64,
+    /// w_ψ, heading: 2(1 − cos ψ) ≈ ψ² for the trunk's yaw ψ away from the task direction
+    /// (without it a planner may turn round and walk *down* the incline at the commanded
+    /// body-frame speed). Default 2.
+    pub heading: f64,
+    /// w_h, trunk height over terrain. Default 20.
+    pub height: f64,
+    /// h*, target trunk height over terrain (m). Default 0.40.
+    pub target_height: f64,
+    /// w_up, uprightness. Default 5.
+    pub upright: f64,
+    /// w_q, posture (joint angles near the standing pose). Default 0.05.
+    pub posture: f64,
+    /// w_τ, joint effort. Default 0.02.
+    pub effort: f64,
+    /// w_Δa, action rate. Default 0.05.
+    pub action_rate: f64,
+    /// w_bal, balance (MJPC): squared horizontal distance between the capture point
+    /// (trunk position + velocity·√(h/g)) and the mean foot position. Default 0 (off).
+    pub balance: f64,
+    /// w_slip, horizontal speed of feet touching the ground (stance feet should not skate).
+    /// Default 0 (off): in a first sweep it made MPPI faster on flat ground but less stable,
+    /// see BENCHMARKS.md.
+    pub foot_slip: f64,
+    /// w_gait, foot-height tracking of the trot pattern. Default 60 (weaker gait shaping
+    /// leaves MPPI with 64 samples shuffling in place; see BENCHMARKS.md).
+    pub gait: f64,
+    /// w_fall, paid in every step that ends in a failure state. Default 50.
+    pub fall: f64,
+}
+
+impl Default for CostWeights {
+    fn default() -> Self {
+        Self {
+            forward_velocity: 5.0,
+            lateral_velocity: 1.0,
+            yaw_rate: 0.5,
+            heading: 2.0,
+            height: 20.0,
+            target_height: 0.40,
+            upright: 5.0,
+            posture: 0.05,
+            effort: 0.02,
+            action_rate: 0.05,
+            foot_slip: 0.0,
+            balance: 0.0,
+            gait: 60.0,
+            fall: 50.0,
+        }
+    }
+}
+
+/// The trot pattern the gait term tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GaitConfig {
+    /// Cycles per second. Default 2.0.
+    pub frequency: f64,
+    /// Fraction of a cycle a foot is on the ground (MJPC's duty ratio). Default 0.75: each
+    /// diagonal pair is down three quarters of the cycle, so all four feet are down half the time
+    /// (MJPC's 0.45 has flight phases, which the open-loop trot prior cannot stabilise).
+    pub duty: f64,
+    /// Phase offset of each foot in the cycle, [`crate::robot::LEGS`] order (FR, FL, RR, RL).
+    /// Default `[0, 0.5, 0.5, 0]`: a trot (diagonal pairs); with a duty above 0.75,
+    /// `[0.75, 0.25, 0.5, 0]` lifts one foot at a time (FR, RR, FL, RL).
+    pub offsets: [f64; 4],
+    /// Swing foot clearance at mid-swing (m). Default 0.03.
+    pub amplitude: f64,
+    /// How far ahead of each foot, along the task's forward direction, the gait term looks for
+    /// the terrain its clearance is measured from (m): the clearance is over the highest point
+    /// within this distance ([`LocomotionTask::gait_clearance`]). Default 0 (the terrain under
+    /// the foot); `stairs` uses 0.08, so a foot in front of a riser is asked to clear the
+    /// tread above it instead of being held down to the tread it is on (BENCHMARKS.md).
+    pub clearance_lookahead: f64,
+    /// Feedforward stepping pattern ([`Task::prior_action`]) that MPPI plans corrections to.
+    /// Default `trot`: with it MPPI walks faster and steadier on every task (BENCHMARKS.md).
+    pub prior: GaitPrior,
+    /// `joint` prior: calf flexion at mid-swing, in action units (× action_scale rad). Default 0.6.
+    pub prior_calf: f64,
+    /// `joint` prior: thigh flexion at mid-swing, in action units. Default 0.3.
+    pub prior_thigh: f64,
+    /// `trot` prior: foot lift at mid-swing in the hip frame (m). Default 0.06 (the servos lag,
+    /// so the real clearance is about half).
+    pub prior_swing_height: f64,
+    /// `trot` prior: factor on the stance sweep, which is otherwise exactly the commanded
+    /// speed times the stance time. Default 1; `stairs` uses 1.5: the servos lag, so the feet
+    /// travel less than they are commanded to, and on the stairs the gait fell behind the
+    /// 0.4 m/s that success needs (BENCHMARKS.md).
+    pub prior_stride_scale: f64,
+    /// `trot` prior: fraction of the swing spent rising to full height (and, mirrored,
+    /// descending): the lift is `prior_swing_height · min(1, sin(πs) / sin(π·rise))` over the
+    /// swing phase s ∈ [0, 1]. Default 0.5 (a plain half-sine); smaller values give a flat-topped
+    /// swing that clears a step before moving over it.
+    pub prior_swing_rise: f64,
+}
+
+impl Default for GaitConfig {
+    fn default() -> Self {
+        Self {
+            frequency: 2.0,
+            duty: 0.75,
+            offsets: [0.0, 0.5, 0.5, 0.0],
+            amplitude: 0.03,
+            clearance_lookahead: 0.0,
+            prior: GaitPrior::Trot,
+            prior_calf: 0.6,
+            prior_thigh: 0.3,
+            prior_swing_height: 0.06,
+            prior_stride_scale: 1.0,
+            prior_swing_rise: 0.5,
+        }
+    }
+}
+
+/// The feedforward stepping pattern of [`GaitConfig::prior`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GaitPrior {
+    /// No feedforward: MPPI plans the joint targets from zero (the standing pose).
+    None,
+    /// Joint space: each swing leg flexes thigh and calf by `prior_thigh`, `prior_calf` ×
+    /// the swing profile.
+    Joint,
+    /// Cartesian trot: in each hip's sagittal plane the stance foot sweeps backwards by one
+    /// stride (command v_x × stance time) while the swing foot returns on a raised arc; joint
+    /// targets by two-link inverse kinematics.
+    Trot,
+}
+
+/// Failure conditions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TerminationConfig {
+    /// Largest trunk tilt from vertical (degrees). Default 60.
+    pub max_tilt_deg: f64,
+    /// Lowest trunk height over the terrain (m). Default 0.2.
+    pub min_height: f64,
+    /// End the episode when the trunk, a hip or a thigh touches the ground. Default true.
+    pub body_contact: bool,
+}
+
+impl Default for TerminationConfig {
+    fn default() -> Self {
+        Self { max_tilt_deg: 60.0, min_height: 0.2, body_contact: true }
+    }
+}
+
+/// Reset distribution around the `home` keyframe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResetConfig {
+    /// Joint angles are home + U(−joint_noise, joint_noise) (rad). Default 0.05.
+    pub joint_noise: f64,
+    /// Joint velocities are U(−joint_vel_noise, joint_vel_noise) (rad/s). Default 0.1.
+    pub joint_vel_noise: f64,
+    /// Initial yaw is U(−yaw_noise, yaw_noise) (rad). Default 0.05.
+    pub yaw_noise: f64,
+}
+
+impl Default for ResetConfig {
+    fn default() -> Self {
+        Self { joint_noise: 0.05, joint_vel_noise: 0.1, yaw_noise: 0.05 }
+    }
+}
+
+/// Everything that defines a locomotion task. Defaults are the `flat` task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LocomotionConfig {
+    /// Task name (used in logs and run names).
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Terrain.
+    pub terrain: TerrainConfig,
+    /// Velocity command.
+    pub command: Command,
+    /// Episode length (s). Default 10.
+    pub episode_seconds: f64,
+    /// Control period (s). Default 0.02 (50 Hz).
+    pub ctrl_dt: f64,
+    /// Physics timestep (s). Default 0.004 (5 substeps).
+    pub sim_dt: f64,
+    /// Joint target offset per unit action (rad): q* = q_home + action_scale · a. Default 0.5.
+    pub action_scale: f64,
+    /// Distance along the task direction that counts as success (m). Default 3.
+    pub success_distance: f64,
+    /// Append the height scan to the observation. Default false (flat).
+    pub height_scan: bool,
+    /// Stage cost weights.
+    pub cost: CostWeights,
+    /// Trot pattern for the gait term.
+    pub gait: GaitConfig,
+    /// Failure conditions.
+    pub termination: TerminationConfig,
+    /// Reset distribution.
+    pub reset: ResetConfig,
+}
+
+impl Default for LocomotionConfig {
+    fn default() -> Self {
+        Self {
+            name: "flat".into(),
+            description: "flat ground, friction 1.0, walk forward at 0.5 m/s (sanity task)".into(),
+            terrain: TerrainConfig::default(),
+            command: Command::default(),
+            episode_seconds: 10.0,
+            ctrl_dt: 0.02,
+            sim_dt: 0.004,
+            action_scale: 0.5,
+            success_distance: 3.0,
+            height_scan: false,
+            cost: CostWeights::default(),
+            gait: GaitConfig::default(),
+            termination: TerminationConfig::default(),
+            reset: ResetConfig::default(),
+        }
+    }
+}
+
+impl LocomotionConfig {
+    /// The preset of a built-in task (see [`TASK_NAMES`]); `seed` seeds random terrain.
+    ///
+    /// # Errors
+    /// [`SimError::UnknownTask`] listing the valid names.
+    ///
+    /// # Example
+    /// ```
+    /// let c = guro_sim::LocomotionConfig::preset("incline", 0).unwrap();
+    /// assert_eq!(c.terrain.friction, 0.3);
+    /// assert!(guro_sim::LocomotionConfig::preset("moon", 0).is_err());
+    /// ```
+    pub fn preset(name: &str, seed: u64) -> Result<Self> {
+        let base = Self::default();
+        let cfg = match name {
+            "flat" => base,
+            "uneven" => Self {
+                name: "uneven".into(),
+                description: "seeded heightfield, relief up to 6 cm at 0.2 m scale, friction 1.0, 0.5 m/s".into(),
+                terrain: TerrainConfig { kind: TerrainKind::Heightfield, seed, ..Default::default() },
+                height_scan: true,
+                ..base
+            },
+            "stairs" => {
+                let terrain = TerrainConfig { kind: TerrainKind::Stairs, ..Default::default() };
+                Self {
+                    name: "stairs".into(),
+                    description: "8 steps, tread 0.30 m, riser 0.10 m, platform on top; 0.4 m/s".into(),
+                    success_distance: terrain.first_step + terrain.steps as f64 * terrain.tread,
+                    terrain,
+                    command: Command { vx: 0.4, ..Default::default() },
+                    height_scan: true,
+                    // the gait term measures clearance from the tread ahead, the feet swing
+                    // higher and the prior's stride is longer: the blind 6 cm / 3 cm trot
+                    // stubs its toes on the risers (BENCHMARKS.md, "stairs")
+                    gait: GaitConfig {
+                        clearance_lookahead: 0.08,
+                        amplitude: 0.06,
+                        prior_swing_height: 0.12,
+                        prior_stride_scale: 1.5,
+                        ..base.gait
+                    },
+                    ..base
+                }
+            }
+            "incline" => Self {
+                name: "incline".into(),
+                description: "plane pitched 15°, friction 0.3 (floor and feet), 0.4 m/s up-slope".into(),
+                terrain: TerrainConfig { kind: TerrainKind::Incline, friction: 0.3, ..Default::default() },
+                command: Command { vx: 0.4, ..Default::default() },
+                success_distance: 2.0,
+                height_scan: true,
+                // On μ 0.3 every open-loop stepping pattern slides (the margin over tan 15° is
+                // 12 %); only a force-controlled crawl (guro_mpc::crawl) steps without sliding.
+                // So: no trot prior, and a stance-foot slip penalty that makes MPPI hold its
+                // ground instead of pushing its feet into a slide (BENCHMARKS.md).
+                cost: CostWeights { foot_slip: 5.0, ..base.cost },
+                gait: GaitConfig { prior: GaitPrior::None, ..base.gait },
+                ..base
+            },
+            other => return Err(SimError::UnknownTask { name: other.to_string() }),
+        };
+        Ok(cfg)
+    }
+
+    pub(super) fn validate(&self) -> Result<usize> {
+        let bad = |key: &str, message: &str| SimError::InvalidConfig { key: key.into(), message: message.into() };
+        let pos =
+            |key: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, "a finite value > 0")) };
+        let nonneg =
+            |key: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(bad(key, "a finite value ≥ 0")) };
+        pos("episode_seconds", self.episode_seconds)?;
+        pos("ctrl_dt", self.ctrl_dt)?;
+        pos("sim_dt", self.sim_dt)?;
+        pos("action_scale", self.action_scale)?;
+        nonneg("success_distance", self.success_distance)?;
+        let ratio = self.ctrl_dt / self.sim_dt;
+        let substeps = ratio.round();
+        if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio {
+            return Err(bad("ctrl_dt", "a whole multiple of sim_dt"));
+        }
+        for (k, v) in [
+            ("command.vx", self.command.vx),
+            ("command.vy", self.command.vy),
+            ("command.yaw_rate", self.command.yaw_rate),
+        ] {
+            if !v.is_finite() {
+                return Err(bad(k, "a finite number"));
+            }
+        }
+        let c = &self.cost;
+        for (k, v) in [
+            ("cost.forward_velocity", c.forward_velocity),
+            ("cost.lateral_velocity", c.lateral_velocity),
+            ("cost.yaw_rate", c.yaw_rate),
+            ("cost.heading", c.heading),
+            ("cost.height", c.height),
+            ("cost.target_height", c.target_height),
+            ("cost.upright", c.upright),
+            ("cost.posture", c.posture),
+            ("cost.effort", c.effort),
+            ("cost.action_rate", c.action_rate),
+            ("cost.foot_slip", c.foot_slip),
+            ("cost.balance", c.balance),
+            ("cost.gait", c.gait),
+            ("cost.fall", c.fall),
+            ("gait.amplitude", self.gait.amplitude),
+            ("gait.clearance_lookahead", self.gait.clearance_lookahead),
+            ("gait.prior_calf", self.gait.prior_calf),
+            ("gait.prior_thigh", self.gait.prior_thigh),
+            ("gait.prior_swing_height", self.gait.prior_swing_height),
+            ("reset.joint_noise", self.reset.joint_noise),
+            ("reset.joint_vel_noise", self.reset.joint_vel_noise),
+            ("reset.yaw_noise", self.reset.yaw_noise),
+            ("termination.min_height", self.termination.min_height),
+        ] {
+            nonneg(k, v)?;
+        }
+        pos("gait.frequency", self.gait.frequency)?;
+        pos("gait.prior_stride_scale", self.gait.prior_stride_scale)?;
+        if !(self.gait.prior_swing_rise > 0.0 && self.gait.prior_swing_rise <= 0.5) {
+            return Err(bad("gait.prior_swing_rise", "a fraction in (0, 0.5]"));
+        }
+        if !(self.gait.duty > 0.0 && self.gait.duty < 1.0) {
+            return Err(bad("gait.duty", "a fraction in (0, 1)"));
+        }
+        if !(self.termination.max_tilt_deg > 0.0 && self.termination.max_tilt_deg <= 180.0) {
+            return Err(bad("termination.max_tilt_deg", "an angle in (0, 180] degrees"));
+        }
+        Ok(substeps as usize)
+    }
+}
