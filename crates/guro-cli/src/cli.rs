@@ -218,24 +218,6 @@ pub struct BenchDtArgs {
     pub json: bool,
 }
 
-/// `--planner-cone`: the friction cone of MPPI's planning model (`guro_mpc::Cone`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlannerCone {
-    /// Four edges per contact, the cheaper solve.
-    Pyramidal,
-    /// The simulation's own elliptic cone (the AlienGo model's, used when the flag is unset).
-    Elliptic,
-}
-
-impl From<PlannerCone> for guro_mpc::Cone {
-    fn from(c: PlannerCone) -> Self {
-        match c {
-            PlannerCone::Pyramidal => Self::Pyramidal,
-            PlannerCone::Elliptic => Self::Elliptic,
-        }
-    }
-}
-
 /// MPPI settings on the command line; unset flags keep the defaults of `guro_mpc::MppiConfig`
 /// (or of `--config`).
 #[derive(Debug, Args, Clone, Default)]
@@ -267,10 +249,6 @@ pub struct MppiFlags {
     /// Planner physics timestep (s).
     #[arg(long, allow_hyphen_values = true)]
     pub planner_dt: Option<f64>,
-    /// Friction cone of the planning model (default: the model's own, elliptic; pyramidal is
-    /// faster on flat and uneven ground but falls on the μ 0.3 incline).
-    #[arg(long, value_enum)]
-    pub planner_cone: Option<PlannerCone>,
     /// Friction impedance ratio of the planning model (default 1; the simulation's is 100).
     #[arg(long, allow_hyphen_values = true)]
     pub planner_impratio: Option<f64>,

@@ -202,7 +202,6 @@ fn mpc_rejects_bad_settings_with_the_field_name() {
         ("--temperature", "nan", "temperature"),
         ("--residual-cost", "-1", "residual_cost"),
         ("--planner-impratio", "0", "planner_impratio"),
-        ("--planner-cone", "round", "--planner-cone"),
     ] {
         let out = guro()
             .args(["mpc", "--task", "flat", "--seconds", "0.1", flag, value])

@@ -305,3 +305,19 @@ fn ctrl_c_leaves_a_resumable_checkpoint() {
     let v = train(&["--resume", dir.to_str().unwrap(), "--iterations", &(done + 1).to_string()]);
     assert_eq!(v["iterations"].as_u64(), Some(done + 1));
 }
+
+#[test]
+fn a_run_folder_of_another_version_names_it_when_it_cannot_be_resumed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("old");
+    train(&["--task", "flat", "--config", SMOKE, "--iterations", "1", "--out", dir.to_str().unwrap()]);
+    // as guro-rs 0.1.0 wrote it: a version tag and an option this version no longer has
+    let run = std::fs::read_to_string(dir.join("run.json")).unwrap();
+    let ours = format!("\"version\": \"{}\"", env!("CARGO_PKG_VERSION"));
+    assert!(run.contains(&ours), "{run}");
+    std::fs::write(dir.join("run.json"), run.replace(&ours, "\"version\": \"0.1.0\"")).unwrap();
+    let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    std::fs::write(dir.join("config.toml"), cfg.replace("[optim]\n", "[optim]\nclip = 0.0\n")).unwrap();
+    let err = failure(&["train", "--resume", dir.to_str().unwrap()]);
+    assert!(err.contains("written by guro-rs 0.1.0") && err.contains("optim.clip"), "{err}");
+}

@@ -11,8 +11,8 @@ fn main() {
     let w = task.config().cost;
     let mut mppi = Mppi::new(task.clone(), MppiConfig::default()).unwrap();
     let mut world = World::new(task.as_ref(), 0, 0);
-    let mut sum = [0.0; 13];
-    let mut names = [""; 13];
+    let mut sum = [0.0; 12];
+    let mut names = [""; 12];
     for _ in 0..steps {
         let last = world.last_action().to_vec();
         let a = mppi.plan(world.data(), &last).unwrap().action.clone();

@@ -16,33 +16,6 @@ pub enum Interpolation {
     Cubic,
 }
 
-/// Friction cone of the planning model's contacts (MuJoCo's `opt.cone`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Cone {
-    /// Pyramidal: four edges per contact, |f_t1| + |f_t2| ≤ μ f_n; the cheaper solve.
-    Pyramidal,
-    /// Elliptic: |f_t| ≤ μ f_n exactly (the simulation's own cone).
-    Elliptic,
-}
-
-impl Cone {
-    /// MuJoCo's value of `mjOption::cone` for this cone.
-    ///
-    /// # Example
-    /// ```
-    /// assert_eq!(guro_mpc::Cone::Pyramidal.mj_value(), 0);
-    /// assert_eq!(guro_mpc::Cone::Elliptic.mj_value(), 1);
-    /// ```
-    #[must_use]
-    pub fn mj_value(self) -> i32 {
-        match self {
-            Self::Pyramidal => 0,
-            Self::Elliptic => 1,
-        }
-    }
-}
-
 /// MPPI configuration, with each field's default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -70,38 +43,24 @@ pub struct MppiConfig {
     /// Standard deviation of the process noise added to every qvel dimension of the planning
     /// model after each control step (default 0.01, the paper's model uncertainty; 0 = off).
     pub process_noise: f64,
-    /// Also perturb every qpos dimension (integrated on the manifold) (default false: with 0.01
-    /// per control step on positions the samples drift by centimetres over the horizon and the
-    /// planner stops walking — see BENCHMARKS.md).
-    pub process_noise_on_qpos: bool,
     /// Physics timestep of the planning model in s (default 0.01: two physics steps per control
     /// step; 0.02 is unstable with the AlienGo servos); `None` = the simulation's own timestep.
     pub planner_dt: Option<f64>,
     /// Constraint-solver iterations of the planning model (default 10; `None`: the model's own).
-    /// With 4 the contact forces are unconverged and MPPI optimises the planning model's errors
-    /// (flat: mean reward −0.92 at 4, −0.39 at 10; BENCHMARKS.md).
+    /// Fewer leave the contact forces unconverged, and MPPI then optimises the planning
+    /// model's errors.
     pub planner_solver_iterations: Option<usize>,
-    /// Friction cone of the planning model (default `None`: the model's own, elliptic for the
-    /// AlienGo). A pyramidal cone makes a plan about 1.25× cheaper again on flat ground and
-    /// plans about as well there and on uneven ground, but on the μ 0.3 incline every episode
-    /// falls: its |f_t1| + |f_t2| ≤ μ f_n is a square inside the friction circle, and standing
-    /// on the slope already takes 0.268 of the 0.3 (BENCHMARKS.md).
-    pub planner_cone: Option<Cone>,
     /// Ratio of frictional to normal constraint impedance in the planning model (MuJoCo's
     /// `opt.impratio`; default 1, MuJoCo's own default; `None`: the model's own, 100 for the
-    /// AlienGo). With 1 the planner's friction is softer than the simulation's, its contact
-    /// solve converges in fewer iterations, and a plan costs about 1.5× less on flat ground
-    /// (2× on uneven). Flat plans as well (mean reward per step −0.206 against −0.227 over
-    /// seeds 0–4, −0.227 against −0.217 on five held-out seeds), uneven better (−0.34 against
-    /// −0.44), and the incline holds as often (3 of 5 seeds; BENCHMARKS.md).
+    /// AlienGo). With 1 the planner's friction is softer than the simulation's and its contact
+    /// solve converges in fewer iterations, so a plan is cheaper.
     pub planner_impratio: Option<f64>,
     /// Weight w_r of a cost on the planned correction to the task's feedforward:
     /// w_r · Σ_t mean_j r_{t,j}² is added to every sample's cost when ranking the samples (not
     /// to the reported stage costs). Default 10; 0 turns it off. Without it the nominal
-    /// correction random-walks under the sampling noise — a teacher whose actions are not a
-    /// function of the state (flat: 0.42 RMS away from the trot feedforward, mean reward
-    /// −0.46; with 10: 0.12 and −0.21; BENCHMARKS.md). It is the control-cost term of
-    /// information-theoretic MPPI (Williams et al. 2017) with the feedforward as the mean.
+    /// correction random-walks under the sampling noise, and the teacher's actions are not a
+    /// function of the state. It is the control-cost term of information-theoretic MPPI
+    /// (Williams et al. 2017) with the feedforward as the mean.
     pub residual_cost: f64,
     /// Seed of the sampling and process noise (default 0).
     pub seed: u64,
@@ -120,10 +79,8 @@ impl Default for MppiConfig {
             iterations: 1,
             anneal: 0.5,
             process_noise: 0.01,
-            process_noise_on_qpos: false,
             planner_dt: Some(0.01),
             planner_solver_iterations: Some(10),
-            planner_cone: None,
             planner_impratio: Some(1.0),
             residual_cost: 10.0,
             seed: 0,
@@ -145,48 +102,28 @@ impl MppiConfig {
     /// assert!(c.validate().unwrap_err().to_string().contains("samples"));
     /// ```
     pub fn validate(&self) -> Result<(), MpcError> {
-        let bad = |field: &str, expected: &str| {
-            Err(MpcError::InvalidConfig { field: field.into(), expected: expected.into() })
+        use guro_sim::check;
+        let key = |field: &str, r: Result<(), check::Expected>| {
+            r.map_err(|expected| MpcError::InvalidConfig { field: field.into(), expected: expected.into() })
         };
-        if self.samples < 1 {
-            return bad("samples", "at least 1");
+        key("samples", check::count(self.samples))?;
+        key("horizon", check::count(self.horizon))?;
+        key("knots", check::count(self.knots))?;
+        key("noise_std", check::non_negative(self.noise_std))?;
+        key("temperature", check::positive(self.temperature))?;
+        key("iterations", check::count(self.iterations))?;
+        key("anneal", check::positive(self.anneal))?;
+        key("anneal", check::within(self.anneal, 0.0, 1.0, "a factor in (0, 1]"))?;
+        key("process_noise", check::non_negative(self.process_noise))?;
+        if let Some(dt) = self.planner_dt {
+            key("planner_dt", check::positive(dt))?;
         }
-        if self.horizon < 1 {
-            return bad("horizon", "at least 1 control step");
+        key("residual_cost", check::non_negative(self.residual_cost))?;
+        if let Some(n) = self.planner_solver_iterations {
+            key("planner_solver_iterations", check::count(n))?;
         }
-        if self.knots < 1 {
-            return bad("knots", "at least 1");
-        }
-        if !(self.noise_std.is_finite() && self.noise_std >= 0.0) {
-            return bad("noise_std", "a finite value ≥ 0");
-        }
-        if !(self.temperature.is_finite() && self.temperature > 0.0) {
-            return bad("temperature", "a finite value > 0");
-        }
-        if self.iterations < 1 {
-            return bad("iterations", "at least 1");
-        }
-        if !(self.anneal.is_finite() && self.anneal > 0.0 && self.anneal <= 1.0) {
-            return bad("anneal", "a factor in (0, 1]");
-        }
-        if !(self.process_noise.is_finite() && self.process_noise >= 0.0) {
-            return bad("process_noise", "a finite value ≥ 0");
-        }
-        if let Some(dt) = self.planner_dt
-            && !(dt.is_finite() && dt > 0.0)
-        {
-            return bad("planner_dt", "a finite timestep > 0 s");
-        }
-        if !(self.residual_cost.is_finite() && self.residual_cost >= 0.0) {
-            return bad("residual_cost", "a finite value ≥ 0");
-        }
-        if self.planner_solver_iterations == Some(0) {
-            return bad("planner_solver_iterations", "at least 1");
-        }
-        if let Some(r) = self.planner_impratio
-            && !(r.is_finite() && r > 0.0)
-        {
-            return bad("planner_impratio", "a finite ratio > 0");
+        if let Some(r) = self.planner_impratio {
+            key("planner_impratio", check::positive(r))?;
         }
         Ok(())
     }

@@ -38,7 +38,7 @@ pub mod mppi;
 mod planner;
 pub mod spline;
 
-pub use config::{Cone, Interpolation, MppiConfig};
+pub use config::{Interpolation, MppiConfig};
 pub use crawl::{CrawlConfig, ForceCrawl};
 pub use mppi::{IterationStats, Mppi, Plan, PlanTimings};
 pub use planner::Planner;

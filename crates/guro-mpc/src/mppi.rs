@@ -91,7 +91,6 @@ struct Worker {
     data: Data,
     action: Vec<f64>,
     prev: Vec<f64>,
-    qpos_noise: Vec<f64>,
 }
 
 /// Where a recorded rollout writes its trajectory.
@@ -194,9 +193,6 @@ impl Mppi {
         if let Some(it) = config.planner_solver_iterations {
             opt.iterations = it as i32;
         }
-        if let Some(cone) = config.planner_cone {
-            opt.cone = cone.mj_value();
-        }
         if let Some(r) = config.planner_impratio {
             opt.impratio = r;
         }
@@ -295,7 +291,6 @@ impl Mppi {
                 data: new_data(&self.model),
                 action: vec![0.0; self.act_dim],
                 prev: vec![0.0; self.act_dim],
-                qpos_noise: vec![0.0; self.model.nv() as usize],
             });
         }
     }
@@ -365,8 +360,6 @@ impl Mppi {
         let t0 = Instant::now();
         // 2. rollouts, one worker per block of samples
         let (task, root, substeps, noise) = (self.task.as_ref(), &self.root, self.substeps, cfg.process_noise);
-        let pos_noise = cfg.process_noise_on_qpos;
-        let model = &self.model;
         self.workers
             .par_iter_mut()
             .zip(self.costs.par_chunks_mut(per))
@@ -376,20 +369,7 @@ impl Mppi {
                 for (j, (c, seq)) in costs.iter_mut().zip(seqs.chunks(t * a)).enumerate() {
                     let s = block * per + j;
                     let mut rng = (noise > 0.0).then(|| stream(seed, step, it, s, 2));
-                    *c = rollout(
-                        task,
-                        model,
-                        w,
-                        root,
-                        seq,
-                        prior,
-                        last_action,
-                        substeps,
-                        noise,
-                        pos_noise,
-                        rng.as_mut(),
-                        None,
-                    );
+                    *c = rollout(task, w, root, seq, prior, last_action, substeps, noise, rng.as_mut(), None);
                 }
             });
         self.plan.physics_steps += (k * t * self.substeps) as u64;
@@ -459,7 +439,6 @@ impl Mppi {
         };
         rollout(
             self.task.as_ref(),
-            &self.model,
             &mut self.workers[0],
             &self.root,
             &self.nominal,
@@ -467,7 +446,6 @@ impl Mppi {
             last_action,
             self.substeps,
             0.0,
-            false,
             None,
             Some(rec),
         );
@@ -490,7 +468,6 @@ fn base_point(data: &Data, out: &mut [f64]) {
 #[allow(clippy::too_many_arguments)]
 fn rollout(
     task: &dyn Task,
-    model: &MjModel,
     w: &mut Worker,
     root: &[f64],
     seq: &[f64],
@@ -498,7 +475,6 @@ fn rollout(
     last_action: &[f64],
     substeps: usize,
     noise: f64,
-    position_noise: bool,
     mut rng: Option<&mut SimRng>,
     mut rec: Option<Record<'_>>,
 ) -> f64 {
@@ -534,13 +510,6 @@ fn rollout(
             for v in qvel.iter_mut() {
                 let n: f64 = StandardNormal.sample(rng);
                 *v += noise * n;
-            }
-            if position_noise {
-                for q in w.qpos_noise.iter_mut() {
-                    let n: f64 = StandardNormal.sample(rng);
-                    *q = noise * n;
-                }
-                model.integrate_pos(w.data.qpos_mut(), &w.qpos_noise, 1.0);
             }
         }
         let cost = task.stage_cost(&w.data, &w.action, &w.prev);

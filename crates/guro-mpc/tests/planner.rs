@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use guro_mpc::{Cone, Interpolation, Mppi, MppiConfig, spline};
+use guro_mpc::{Interpolation, Mppi, MppiConfig, spline};
 use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::{Data, SimRng, Task, make_task, new_data};
 
@@ -82,7 +82,6 @@ fn exact(process_noise: f64) -> MppiConfig {
         process_noise,
         planner_dt: None,
         planner_solver_iterations: None,
-        planner_cone: None,
         planner_impratio: None,
         residual_cost: 0.0, // plain MPPI: these tasks have no feedforward to stay near
         ..Default::default()
@@ -371,19 +370,17 @@ fn the_residual_cost_keeps_the_plan_near_the_feedforward() {
 
 #[test]
 fn the_planning_model_takes_its_contact_settings_from_the_config() {
+    const ELLIPTIC: i32 = 1; // mjCONE_ELLIPTIC
     let task: Arc<dyn Task> = make_task("flat", 0).unwrap();
     let sim = task.model().opt();
-    // the defaults: the model's cone with impratio 1 in the planner, the simulation untouched
+    // the defaults: impratio 1 and 10 solver iterations in the planner, the simulation untouched
     let mppi = Mppi::new(task.clone(), MppiConfig::default()).unwrap();
     let opt = mppi.model().opt();
-    assert_eq!((opt.cone, opt.impratio, opt.iterations, opt.timestep), (Cone::Elliptic.mj_value(), 1.0, 10, 0.01));
-    assert_eq!((sim.cone, sim.impratio, sim.timestep), (Cone::Elliptic.mj_value(), 100.0, 0.004));
+    assert_eq!((opt.cone, opt.impratio, opt.iterations, opt.timestep), (ELLIPTIC, 1.0, 10, 0.01));
+    assert_eq!((sim.cone, sim.impratio, sim.timestep), (ELLIPTIC, 100.0, 0.004));
     // `None` keeps the model's own
-    let own = Mppi::new(task.clone(), MppiConfig { planner_cone: None, planner_impratio: None, ..Default::default() })
-        .unwrap();
-    assert_eq!((own.model().opt().cone, own.model().opt().impratio), (sim.cone, sim.impratio));
-    let pyramidal =
-        MppiConfig { planner_cone: Some(Cone::Pyramidal), planner_impratio: Some(30.0), ..Default::default() };
-    let mppi = Mppi::new(task, pyramidal).unwrap();
-    assert_eq!((mppi.model().opt().cone, mppi.model().opt().impratio), (Cone::Pyramidal.mj_value(), 30.0));
+    let own = Mppi::new(task.clone(), MppiConfig { planner_impratio: None, ..Default::default() }).unwrap();
+    assert_eq!(own.model().opt().impratio, sim.impratio);
+    let mppi = Mppi::new(task, MppiConfig { planner_impratio: Some(30.0), ..Default::default() }).unwrap();
+    assert_eq!(mppi.model().opt().impratio, 30.0);
 }

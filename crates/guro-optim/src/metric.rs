@@ -15,13 +15,11 @@ pub struct MetricConfig {
     pub forgetting: f64,
     /// ε added to ĝ⊙ĝ (paper: 1e-4).
     pub epsilon: f64,
-    /// Divide Ḡ_k by 1 − λ^k (off by default: the paper's Ḡ_0 = 0 rule).
-    pub bias_correction: bool,
 }
 
 impl Default for MetricConfig {
     fn default() -> Self {
-        Self { forgetting: 0.99, epsilon: 1e-4, bias_correction: false }
+        Self { forgetting: 0.99, epsilon: 1e-4 }
     }
 }
 
@@ -75,15 +73,10 @@ impl DiagonalMetric {
         self.updates += 1;
     }
 
-    /// Ḡ of one parameter (bias-corrected when configured).
+    /// Ḡ of one parameter.
     #[must_use]
     pub fn get(&self, id: &ParamId) -> Option<Tensor<1>> {
-        let g = self.ema.get(id)?.clone();
-        Some(if self.config.bias_correction && self.updates > 0 {
-            g.div_scalar(1.0 - self.config.forgetting.powi(self.updates as i32))
-        } else {
-            g
-        })
+        self.ema.get(id).cloned()
     }
 
     /// Ḡ^† ⊙ v: the elementwise pseudo-inverse applied to `v` (zero where Ḡ is zero).

@@ -61,12 +61,9 @@ pub struct TrustRegionConfig {
     /// the TRPO step accepted the time before, η₀ = √(2δ_KL / dᵀḠd) · min(1, ρ / c), instead of
     /// at the trust-region boundary every time (default on; see [`adaptive_start`]). The steps
     /// tried stay on the same grid of fractions c^k; while the largest admissible fraction
-    /// changes slowly between updates the accepted steps are those of the boundary start
-    /// (identical over 60 DT updates, BENCHMARKS.md), and where it grows the start catches up
-    /// by one contraction per update. On the DT the backtracks drop from ≈ 14 to ≈ 1 per update.
+    /// changes slowly between updates the accepted steps are those of the boundary start, and
+    /// where it grows the start catches up by one contraction per update.
     pub adaptive_start: bool,
-    /// Clip each coordinate of the direction to ±this value, as in Sophia (off by default).
-    pub clip: Option<f64>,
 }
 
 impl Default for TrustRegionConfig {
@@ -78,7 +75,6 @@ impl Default for TrustRegionConfig {
             max_backtracks: 20,
             trpo_initial_step: true,
             adaptive_start: true,
-            clip: None,
         }
     }
 }
@@ -106,23 +102,10 @@ pub struct StepReport {
     pub metric: MetricStats,
 }
 
-/// Eq. (`riemannian_grad`) with the diagonal metric: d = −Ḡ^† ⊙ ∇L (optionally clipped).
+/// Eq. (`riemannian_grad`) with the diagonal metric: d = −Ḡ^† ⊙ ∇L.
 #[must_use]
-pub fn riemannian_direction(metric: &DiagonalMetric, euclidean: &ParamTensors, clip: Option<f64>) -> ParamTensors {
-    metric
-        .precondition(euclidean)
-        .into_iter()
-        .map(|(id, t)| {
-            let d = t.neg();
-            (
-                id,
-                match clip {
-                    Some(c) => d.clamp(-c, c),
-                    None => d,
-                },
-            )
-        })
-        .collect()
+pub fn riemannian_direction(metric: &DiagonalMetric, euclidean: &ParamTensors) -> ParamTensors {
+    metric.precondition(euclidean).into_iter().map(|(id, t)| (id, t.neg())).collect()
 }
 
 /// dᵀ Ḡ d, for the TRPO-style initial step.
@@ -208,7 +191,7 @@ impl RiemannianTrustRegion {
         let loss_before = loss.clone().into_scalar::<f32>() as f64;
         let grad = flat_grads(&model, &GradientsParams::from_grads(loss.backward(), &model));
         // line 15: Riemannian direction d = −Ḡ^† ⊙ ∇L
-        let d = riemannian_direction(&self.metric, &grad, self.config.clip);
+        let d = riemannian_direction(&self.metric, &grad);
         // lines 16–22: trust-region backtracking, from η_θ or from the TRPO step √(2δ_KL / dᵀḠd)
         // (times the adaptive start's fraction)
         let q = quadratic_form(&self.metric, &d);

@@ -111,7 +111,7 @@ fn metric_and_ema_arithmetic_match_hand_computation() {
     let ids = flat_values(&model);
     let g_hat: guro_optim::params::ParamTensors =
         ids.iter().map(|(id, t)| (*id, t.ones_like().mul_scalar(0.5))).collect();
-    let mut metric = DiagonalMetric::new(MetricConfig { forgetting: 0.9, epsilon: 1e-4, bias_correction: false });
+    let mut metric = DiagonalMetric::new(MetricConfig { forgetting: 0.9, epsilon: 1e-4 });
     metric.update(&g_hat, 8);
     let id = ids.keys().next().unwrap();
     let v = metric.get(id).unwrap().into_data().try_to_vec::<f32>().unwrap();
@@ -120,11 +120,6 @@ fn metric_and_ema_arithmetic_match_hand_computation() {
     metric.update(&g_hat, 8);
     let v = metric.get(id).unwrap().into_data().try_to_vec::<f32>().unwrap();
     assert!(v.iter().all(|&x| (f64::from(x) - (0.9 * one + one)).abs() < 1e-6));
-    // bias correction divides by 1 − λ^k
-    let mut bc = DiagonalMetric::new(MetricConfig { forgetting: 0.9, epsilon: 1e-4, bias_correction: true });
-    bc.update(&g_hat, 8);
-    let v = bc.get(id).unwrap().into_data().try_to_vec::<f32>().unwrap();
-    assert!(v.iter().all(|&x| (f64::from(x) - 8.0 * (0.25 + 1e-4)).abs() < 1e-5));
 }
 
 #[test]

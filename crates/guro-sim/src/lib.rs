@@ -34,6 +34,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod check;
 mod episode;
 mod error;
 pub mod leg;

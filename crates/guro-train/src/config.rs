@@ -194,8 +194,6 @@ pub struct OptimConfig {
     pub step_size: f64,
     /// Line-search tries before the step is rejected.
     pub max_backtracks: usize,
-    /// Option: divide Ḡ by 1 − λ^k (off in the paper).
-    pub bias_correction: bool,
     /// Option: start the line search from √(2δ_KL / dᵀḠd) (default on: it wins the
     /// convergence benchmark; false = the paper's rule).
     pub trpo_initial_step: bool,
@@ -204,8 +202,6 @@ pub struct OptimConfig {
     /// runs measured, ≈ 1 backtrack instead of ≈ 14; false = start at the trust-region
     /// boundary every time).
     pub adaptive_start: bool,
-    /// Option: clip each direction coordinate to ±clip; 0 = off (the paper).
-    pub clip: f64,
     /// Learning rate of the Adam and SGD ablations (Online-DT: 1e-4).
     pub lr: f64,
 }
@@ -224,10 +220,8 @@ impl Default for OptimConfig {
             contraction: t.contraction,
             step_size: t.initial_step,
             max_backtracks: t.max_backtracks,
-            bias_correction: m.bias_correction,
             trpo_initial_step: t.trpo_initial_step,
             adaptive_start: t.adaptive_start,
-            clip: 0.0,
             lr: 1e-4,
         }
     }
@@ -243,7 +237,7 @@ impl OptimConfig {
     /// The metric settings.
     #[must_use]
     pub fn metric(&self) -> MetricConfig {
-        MetricConfig { forgetting: self.forgetting, epsilon: self.epsilon, bias_correction: self.bias_correction }
+        MetricConfig { forgetting: self.forgetting, epsilon: self.epsilon }
     }
 
     /// The trust-region settings.
@@ -256,7 +250,6 @@ impl OptimConfig {
             max_backtracks: self.max_backtracks,
             trpo_initial_step: self.trpo_initial_step,
             adaptive_start: self.adaptive_start,
-            clip: (self.clip > 0.0).then_some(self.clip),
         }
     }
 }
@@ -287,65 +280,27 @@ impl TrainConfig {
     /// assert!(c.validate().unwrap_err().to_string().contains("optim.max_kl"));
     /// ```
     pub fn validate(&self) -> Result<(), ConfigError> {
-        fn pos(key: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a finite number > 0" })
-            }
+        use guro_sim::check;
+        fn key<V: ToString>(key: &str, v: V, r: Result<(), check::Expected>) -> Result<(), ConfigError> {
+            r.map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
         }
-        fn nonneg(key: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a finite number ≥ 0" })
-            }
-        }
-        fn unit(key: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 && v < 1.0 {
-                Ok(())
-            } else {
-                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a number in (0, 1)" })
-            }
-        }
-        fn count(key: &str, v: usize) -> Result<(), ConfigError> {
-            if v > 0 {
-                Ok(())
-            } else {
-                Err(ConfigError { key: key.into(), value: "0".into(), expected: "an integer ≥ 1" })
-            }
-        }
-        fn finite(key: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(ConfigError { key: key.into(), value: v.to_string(), expected: "a finite number" })
-            }
-        }
+        let pos = |k: &str, v: f64| key(k, v, check::positive(v));
+        let unit = |k: &str, v: f64| key(k, v, check::open_unit(v));
+        let finite = |k: &str, v: f64| key(k, v, check::finite(v));
+        let count = |k: &str, v: usize| key(k, v, check::count(v));
         count("iterations", self.iterations)?;
         count("episodes_per_iteration", self.episodes_per_iteration)?;
         pos("episode_seconds", self.episode_seconds)?;
         count("updates_per_iteration", self.updates_per_iteration)?;
         count("batch", self.batch)?;
-        if !(self.gamma.is_finite() && self.gamma > 0.0 && self.gamma <= 1.0) {
-            return Err(ConfigError {
-                key: "gamma".into(),
-                value: self.gamma.to_string(),
-                expected: "a number in (0, 1]",
-            });
-        }
+        pos("gamma", self.gamma)?;
+        key("gamma", self.gamma, check::within(self.gamma, 0.0, 1.0, "a number in (0, 1]"))?;
         count("eval_every", self.eval_every)?;
         count("eval_episodes", self.eval_episodes)?;
         pos("eval_target_scale", self.eval_target_scale)?;
         count("checkpoint_every", self.checkpoint_every)?;
         count("keep_checkpoints", self.keep_checkpoints)?;
-        if !(self.dagger.is_finite() && (0.0..=1.0).contains(&self.dagger)) {
-            return Err(ConfigError {
-                key: "dagger".into(),
-                value: self.dagger.to_string(),
-                expected: "a probability in [0, 1]",
-            });
-        }
+        key("dagger", self.dagger, check::within(self.dagger, 0.0, 1.0, "a probability in [0, 1]"))?;
         count("dagger_start", self.dagger_start)?;
         count("buffer.capacity_steps", self.buffer.capacity_steps)?;
         count("buffer.prediction_every", self.buffer.prediction_every)?;
@@ -388,7 +343,6 @@ impl TrainConfig {
         unit("optim.contraction", o.contraction)?;
         pos("optim.step_size", o.step_size)?;
         count("optim.max_backtracks", o.max_backtracks)?;
-        nonneg("optim.clip", o.clip)?;
         pos("optim.lr", o.lr)?;
         self.mppi.validate().map_err(|e| match e {
             guro_mpc::MpcError::InvalidConfig { ref field, .. } => {

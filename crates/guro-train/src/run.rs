@@ -149,17 +149,22 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
         if !cfg_path.is_file() {
             bail!("cannot resume '{}': it has no config.toml (is it a guro train run folder?)", dir.display());
         }
-        let mut cfg: TrainConfig = crate::overlay::overlay_file(&TrainConfig::default(), &cfg_path)?;
-        if let Some(n) = opts.iterations {
-            cfg.iterations = n;
-        }
-        cfg.validate().with_context(|| format!("in '{}'", cfg_path.display()))?;
         let rp = dir.join("run.json");
         let run: RunFile =
             serde_json::from_slice(&std::fs::read(&rp).with_context(|| format!("cannot read '{}'", rp.display()))?)
                 .with_context(|| format!("'{}' is not a valid run file", rp.display()))?;
+        let mut cfg: TrainConfig =
+            crate::overlay::overlay_file(&TrainConfig::default(), &cfg_path).map_err(|e| written_by(dir, &run, e))?;
+        if let Some(n) = opts.iterations {
+            cfg.iterations = n;
+        }
+        cfg.validate().with_context(|| format!("in '{}'", cfg_path.display()))?;
+        // the task must load too before anything is rewritten
+        let task_path = dir.join("task.toml");
+        crate::overlay::overlay_file(&guro_sim::LocomotionConfig::preset(&run.task, run.seed)?, &task_path)
+            .map_err(|e| written_by(dir, &run, e))?;
         write_atomic(&cfg_path, toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
-        return Ok((dir.clone(), cfg, run, dir.join("task.toml")));
+        return Ok((dir.clone(), cfg, run, task_path));
     }
     let mut cfg = match &opts.config {
         Some(p) => crate::overlay::overlay_file(&TrainConfig::default(), p)?,
@@ -198,6 +203,24 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
     let run = RunFile { task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
     write_atomic(&dir.join("run.json"), &serde_json::to_vec_pretty(&run)?)?;
     Ok((dir, cfg, run, task_path))
+}
+
+/// A run folder that this version cannot read: says which version wrote it when that differs.
+fn written_by(dir: &Path, run: &RunFile, e: guro_log::ContextError) -> crate::TrainError {
+    let ours = env!("CARGO_PKG_VERSION");
+    if run.version == ours {
+        e.into()
+    } else {
+        guro_log::ContextError::new(
+            format!(
+                "cannot resume '{}': it was written by guro-rs {}, and guro-rs {ours} reads run folders of its own version",
+                dir.display(),
+                run.version
+            ),
+            e,
+        )
+        .into()
+    }
 }
 
 /// Builds the task of a run from its saved configuration.

@@ -93,15 +93,8 @@ pub fn variants() -> Vec<Variant> {
     let e = |name: &str, kind, lr| Variant { name: name.into(), kind, metric: m, trust: t, lr };
     vec![
         r("riemannian", m, t),
-        r("riemannian+bias", MetricConfig { bias_correction: true, ..m }, t),
         r("riemannian+trpo", m, TrustRegionConfig { trpo_initial_step: true, ..t }),
         r("riemannian+trpo-boundary", m, TrustRegionConfig { trpo_initial_step: true, adaptive_start: false, ..t }),
-        r("riemannian+clip", m, TrustRegionConfig { clip: Some(1.0), ..t }),
-        r(
-            "riemannian+bias+trpo",
-            MetricConfig { bias_correction: true, ..m },
-            TrustRegionConfig { trpo_initial_step: true, ..t },
-        ),
         e("adam-1e-4", OptimizerKind::Adam, 1e-4),
         e("adam-1e-3", OptimizerKind::Adam, 1e-3),
         e("sgd-1e-3", OptimizerKind::Sgd, 1e-3),

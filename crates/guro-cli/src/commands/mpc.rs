@@ -82,9 +82,6 @@ pub fn mppi_config(flags: &MppiFlags, seed: u64) -> Result<MppiConfig> {
     if let Some(v) = flags.planner_dt {
         cfg.planner_dt = Some(v);
     }
-    if let Some(v) = flags.planner_cone {
-        cfg.planner_cone = Some(v.into());
-    }
     if let Some(v) = flags.planner_impratio {
         cfg.planner_impratio = Some(v);
     }

@@ -64,9 +64,6 @@ pub struct CostWeights {
     pub effort: f64,
     /// w_Δa, action rate. Default 0.05.
     pub action_rate: f64,
-    /// w_bal, balance (MJPC): squared horizontal distance between the capture point
-    /// (trunk position + velocity·√(h/g)) and the mean foot position. Default 0 (off).
-    pub balance: f64,
     /// w_slip, horizontal speed of feet touching the ground (stance feet should not skate).
     /// Default 0 (off): in a first sweep it made MPPI faster on flat ground but less stable,
     /// see BENCHMARKS.md.
@@ -92,7 +89,6 @@ impl Default for CostWeights {
             effort: 0.02,
             action_rate: 0.05,
             foot_slip: 0.0,
-            balance: 0.0,
             gait: 60.0,
             fall: 50.0,
         }
@@ -334,10 +330,8 @@ impl LocomotionConfig {
 
     pub(super) fn validate(&self) -> Result<usize> {
         let bad = |key: &str, message: &str| SimError::InvalidConfig { key: key.into(), message: message.into() };
-        let pos =
-            |key: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, "a finite value > 0")) };
-        let nonneg =
-            |key: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(bad(key, "a finite value ≥ 0")) };
+        let pos = |key: &str, v: f64| crate::check::positive(v).map_err(|e| bad(key, e));
+        let nonneg = |key: &str, v: f64| crate::check::non_negative(v).map_err(|e| bad(key, e));
         pos("episode_seconds", self.episode_seconds)?;
         pos("ctrl_dt", self.ctrl_dt)?;
         pos("sim_dt", self.sim_dt)?;
@@ -353,9 +347,7 @@ impl LocomotionConfig {
             ("command.vy", self.command.vy),
             ("command.yaw_rate", self.command.yaw_rate),
         ] {
-            if !v.is_finite() {
-                return Err(bad(k, "a finite number"));
-            }
+            crate::check::finite(v).map_err(|e| bad(k, e))?;
         }
         let c = &self.cost;
         for (k, v) in [
@@ -370,7 +362,6 @@ impl LocomotionConfig {
             ("cost.effort", c.effort),
             ("cost.action_rate", c.action_rate),
             ("cost.foot_slip", c.foot_slip),
-            ("cost.balance", c.balance),
             ("cost.gait", c.gait),
             ("cost.fall", c.fall),
             ("gait.amplitude", self.gait.amplitude),

@@ -27,8 +27,6 @@ pub struct CostTerms {
     pub action_rate: f64,
     /// Σ over feet within 1 cm of the ground of their horizontal speed².
     pub foot_slip: f64,
-    /// ‖capture point − mean foot position‖² (horizontal).
-    pub balance: f64,
     /// Σ_feet (z_f − z_f*)².
     pub gait: f64,
     /// 1 if the state is a failure state.
@@ -39,7 +37,7 @@ impl CostTerms {
     /// Each term's name and weighted value w_i · term_i, in declaration order (the order of
     /// the sum ℓ).
     #[must_use]
-    pub fn contributions(&self, w: &CostWeights) -> [(&'static str, f64); 13] {
+    pub fn contributions(&self, w: &CostWeights) -> [(&'static str, f64); 12] {
         [
             ("forward_velocity", w.forward_velocity * self.forward_velocity),
             ("lateral_velocity", w.lateral_velocity * self.lateral_velocity),
@@ -51,7 +49,6 @@ impl CostTerms {
             ("effort", w.effort * self.effort),
             ("action_rate", w.action_rate * self.action_rate),
             ("foot_slip", w.foot_slip * self.foot_slip),
-            ("balance", w.balance * self.balance),
             ("gait", w.gait * self.gait),
             ("fall", w.fall * self.fall),
         ]

@@ -22,7 +22,6 @@
 //! ℓ = w_vx (v_x − v_x*)² + w_vy (v_y − v_y*)² + w_yaw (ω_z − ω_z*)² + w_ψ · 2(1 − cos ψ)
 //!   + w_h (h − h*)² + w_up (g_x² + g_y²) + w_q ‖q − q_home‖²
 //!   + w_τ Σ (τ_i / τ_max,i)² + w_Δa ‖a_t − a_{t−1}‖² + w_slip Σ_stance feet ‖v_f,xy‖²
-//!   + w_bal ‖c_xy + v_xy √(h/g) − mean foot_xy‖²
 //!   + w_gait Σ_feet (z_f − z_f*(t))²
 //!   + w_fall · 1\[terminated\]
 //!
@@ -370,19 +369,6 @@ impl LocomotionTask {
         };
         let foot_slip = if self.config.cost.foot_slip > 0.0 { self.foot_slip(data) } else { 0.0 };
         let height = b.pos.z - self.terrain.height(b.pos.x, b.pos.y);
-        let balance = if self.config.cost.balance > 0.0 {
-            let feet = data.geom_xpos();
-            let (mut fx, mut fy) = (0.0, 0.0);
-            for &g in &self.idx.foot_geoms {
-                fx += feet[g][0] / 4.0;
-                fy += feet[g][1] / 4.0;
-            }
-            let v = data.qvel();
-            let tc = (height.max(0.05) / 9.81).sqrt();
-            (b.pos.x + v[0] * tc - fx).powi(2) + (b.pos.y + v[1] * tc - fy).powi(2)
-        } else {
-            0.0
-        };
         CostTerms {
             forward_velocity: (b.vel.x - cmd.vx).powi(2),
             lateral_velocity: (b.vel.y - cmd.vy).powi(2),
@@ -399,7 +385,6 @@ impl LocomotionTask {
             effort,
             action_rate,
             foot_slip,
-            balance,
             gait,
             fall: if self.failed(data, &b) { 1.0 } else { 0.0 },
         }
