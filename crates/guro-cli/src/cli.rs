@@ -43,7 +43,7 @@ pub struct TrainArgs {
     pub task: Option<String>,
     /// Update rule (overrides the config's `optimizer`).
     #[arg(long, value_enum)]
-    pub optimizer: Option<OptimizerArg>,
+    pub optimizer: Option<guro_optim::OptimizerKind>,
     /// TOML file overriding any field of the training configuration (see configs/default.toml).
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
@@ -65,27 +65,6 @@ pub struct TrainArgs {
     /// Print a JSON object as the last line of stdout.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The update rules on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OptimizerArg {
-    /// Diagonal Riemannian metric + KL trust region (the paper).
-    Riemannian,
-    /// burn's Adam (ablation).
-    Adam,
-    /// burn's SGD (ablation).
-    Sgd,
-}
-
-impl From<OptimizerArg> for guro_optim::OptimizerKind {
-    fn from(o: OptimizerArg) -> Self {
-        match o {
-            OptimizerArg::Riemannian => guro_optim::OptimizerKind::Riemannian,
-            OptimizerArg::Adam => guro_optim::OptimizerKind::Adam,
-            OptimizerArg::Sgd => guro_optim::OptimizerKind::Sgd,
-        }
-    }
 }
 
 /// `guro eval`.

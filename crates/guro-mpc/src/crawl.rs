@@ -27,14 +27,9 @@
 //!
 //! The controller acts in the same action space as MPPI and the DT: one action in [−1, 1]¹²
 //! per control step. It is AlienGo-specific in its leg lengths and leg order; gains, joint
-//! friction and thigh offsets are read from the model. Figures are in BENCHMARKS.md ("Incline:
-//! a contact-force crawl"). It climbs, but slowly: about 0.09 m/s, where the task commands
-//! 0.4 m/s. Faster commands do not climb faster on the model's kp 200 servos. What limits
-//! them is mostly the swing legs: a stiff servo follows the fast swing closely, and its
-//! reaction and touchdown ask for more than the few newtons the cone leaves. Swing legs with
-//! the spring of a kp 60–100 servo climb 1.0–1.2 m in 10 s at 0.2 m/s, where the model's
-//! gains give 0.2 m. That is still short of the task's 2 m, and the reward is worse, so the
-//! swing uses the model's gains.
+//! friction and thigh offsets are read from the model. It climbs the μ 0.3 incline slowly
+//! (about 0.09 m/s, where the task commands 0.4 m/s): on stiff servos the swing legs' reaction
+//! and touchdown ask for more than the few newtons the friction cone leaves.
 //!
 //! # Example
 //! ```
@@ -83,8 +78,7 @@ const SWEEPS: usize = 60;
 /// Weight on the horizontal part of the foot forces in the force distribution.
 const HORIZONTAL_WEIGHT: f64 = 1.0;
 
-/// Settings of [`ForceCrawl`]. The defaults are the values that climb the incline
-/// (BENCHMARKS.md, "Incline: a contact-force crawl").
+/// Settings of [`ForceCrawl`]. The defaults are the values that climb the μ 0.3 incline.
 ///
 /// # Example
 /// ```
@@ -453,9 +447,8 @@ impl ForceCrawl {
     }
 
     /// Torque that cancels the joint's passive damping and dry friction at its current
-    /// velocity (−qfrc_passive, plus the friction loss with a 0.05 rad/s smoothing). Without it
-    /// the stance legs lose a few newtons of the thin uphill margin to the model's joint
-    /// friction (BENCHMARKS.md).
+    /// velocity (−qfrc_passive, plus the friction loss with a 0.05 rad/s smoothing), so the stance
+    /// legs do not lose the thin uphill margin to the model's joint friction.
     fn passive_compensation(model: &MjModel, d: &Data, dof: usize) -> f64 {
         -d.qfrc_passive()[dof] + model.dof_frictionloss()[dof] * (d.qvel()[dof] / 0.05).tanh()
     }

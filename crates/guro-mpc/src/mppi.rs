@@ -25,8 +25,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use guro_sim::mujoco_rs::prelude::*;
+use guro_sim::seed::sample_stream;
 use guro_sim::{Data, SimRng, Task, World, new_data, state};
-use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -133,19 +133,6 @@ impl std::fmt::Debug for Mppi {
 
 fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
-}
-
-/// Random stream of (seed, step, iteration, sample, purpose).
-fn stream(seed: u64, step: u64, iteration: usize, sample: usize, purpose: u64) -> SimRng {
-    // splitmix-style mixing of the coordinates into one 64-bit seed
-    let mut z = seed ^ 0x9e37_79b9_7f4a_7c15;
-    for v in [step, iteration as u64, purpose] {
-        z = (z ^ v).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z ^= z >> 31;
-    }
-    let mut rng = SimRng::seed_from_u64(z);
-    rng.set_stream(sample as u64);
-    rng
 }
 
 impl Mppi {
@@ -346,7 +333,7 @@ impl Mppi {
                     seq.copy_from_slice(nominal);
                     return;
                 }
-                let mut rng = stream(seed, step, it, s, 1);
+                let mut rng = sample_stream(seed, step, it, s, 1);
                 knots.iter_mut().for_each(|x| {
                     *x = sigma * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng)
                 });
@@ -368,7 +355,7 @@ impl Mppi {
             .for_each(|(block, ((w, costs), seqs))| {
                 for (j, (c, seq)) in costs.iter_mut().zip(seqs.chunks(t * a)).enumerate() {
                     let s = block * per + j;
-                    let mut rng = (noise > 0.0).then(|| stream(seed, step, it, s, 2));
+                    let mut rng = (noise > 0.0).then(|| sample_stream(seed, step, it, s, 2));
                     *c = rollout(task, w, root, seq, prior, last_action, substeps, noise, rng.as_mut(), None);
                 }
             });

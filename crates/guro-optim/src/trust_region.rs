@@ -40,10 +40,9 @@ pub trait PolicyObjective<M: Module> {
     }
 }
 
-/// Trust-region settings: the paper's values, plus the TRPO-style initial step, which is on by
-/// default because it wins the convergence benchmark (`guro bench optim`, BENCHMARKS.md:
-/// 60 iterations to the target NLL against never within 400 for the fixed η_θ = 1e-4). The
-/// paper's exact rule is `TrustRegionConfig { trpo_initial_step: false, ..Default::default() }`.
+/// Trust-region settings: the paper's values, plus the TRPO-style initial step (on by default;
+/// `guro bench optim` compares the two). The paper's exact rule is
+/// `TrustRegionConfig { trpo_initial_step: false, ..Default::default() }`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrustRegionConfig {
     /// δ_KL (paper: 0.01).
@@ -225,13 +224,14 @@ impl RiemannianTrustRegion {
 
 /// The update rule of an ablation: GuRO's, or burn's own Adam / SGD on the same loss.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum OptimizerKind {
     /// Diagonal Riemannian metric + KL trust region (the paper).
     Riemannian,
-    /// burn's Adam.
+    /// burn's Adam (ablation).
     Adam,
-    /// burn's SGD.
+    /// burn's SGD (ablation).
     Sgd,
 }
 

@@ -41,6 +41,7 @@ pub mod leg;
 pub mod locomotion;
 pub mod robot;
 pub mod scene;
+pub mod seed;
 pub mod state;
 mod task;
 pub mod terrain;
@@ -50,8 +51,8 @@ mod worlds;
 pub use episode::{BoxError, Controller, EpisodeError, EpisodeRun, Observer, run_episode};
 pub use error::{Result, SimError};
 pub use locomotion::{
-    Command, CostTerms, CostWeights, GaitConfig, GaitPrior, LocomotionConfig, LocomotionTask, PROPRIO_DIM, ResetConfig,
-    SCAN_POINTS, TASK_NAMES, TerminationConfig, make_task,
+    Command, CostTerms, CostWeights, FeedforwardConfig, FeedforwardPattern, GaitConfig, LocomotionConfig,
+    LocomotionTask, PROPRIO_DIM, ResetConfig, SCAN_POINTS, TASK_NAMES, TerminationConfig, make_task,
 };
 pub use task::{Data, EpisodeMetrics, SimRng, Task, new_data};
 pub use world::{StepOutcome, World, WorldSnapshot};

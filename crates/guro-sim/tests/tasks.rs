@@ -207,7 +207,7 @@ fn trot_prior_alone_walks_forward_on_flat_ground() {
 fn trot_prior_without_speed_or_lift_is_the_standing_pose() {
     let mut cfg = LocomotionConfig::preset("flat", 0).unwrap();
     cfg.command.vx = 0.0;
-    cfg.gait.prior_swing_height = 0.0;
+    cfg.feedforward.swing_height = 0.0;
     let task = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap();
     let mut a = [1.0; 12];
     for t in [0.0, 0.13, 0.37] {

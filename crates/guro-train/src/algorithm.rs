@@ -32,7 +32,8 @@ use guro_dt::{
 };
 use guro_mpc::Mppi;
 use guro_optim::{Optimizer, StepReport};
-use guro_sim::{BoxError, Controller, EpisodeMetrics, LocomotionTask, StepOutcome, Task, World, run_episode};
+pub use guro_sim::seed::mix;
+use guro_sim::{BoxError, Controller, EpisodeMetrics, StepOutcome, Task, World, run_episode};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -133,21 +134,12 @@ struct Rollout {
     plan_s: f64,
 }
 
-/// SplitMix64 mixing of (seed, a, b) into one seed.
-#[must_use]
-pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
-    let mut z = seed ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// The state of a GuRO run: the DT θ, the optimiser (dual α, metric Ḡ), the buffer 𝒟.
 pub struct Trainer {
     /// The resolved configuration.
     pub config: TrainConfig,
     /// The task.
-    pub task: Arc<LocomotionTask>,
+    pub task: Arc<dyn Task>,
     /// Run seed.
     pub seed: u64,
     /// The model's burn config.
@@ -178,7 +170,7 @@ impl std::fmt::Debug for Trainer {
 impl Trainer {
     /// A fresh run (Algorithm 1, lines 1–2: θ_0, α_0, Ḡ_0 = 0, 𝒟 = ∅).
     #[must_use]
-    pub fn new(config: TrainConfig, task: Arc<LocomotionTask>, seed: u64) -> Self {
+    pub fn new(config: TrainConfig, task: Arc<dyn Task>, seed: u64) -> Self {
         let dt_config = config.dt.model(task.obs_dim(), task.act_dim());
         let plain = Device::flex();
         plain.seed(mix(seed, u64::MAX, 0));

@@ -19,7 +19,6 @@ use burn::module::ParamId;
 use guro_dt::checkpoint::CheckpointMeta;
 use guro_log::{bail, write_atomic};
 use guro_optim::OptimizerState;
-use guro_sim::Task;
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 

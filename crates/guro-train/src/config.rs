@@ -179,8 +179,7 @@ pub struct OptimConfig {
     /// Dual learning rate η_β.
     pub dual_lr: f64,
     /// Initial β = log α (default ln 0.1: α₀ = 0.1, Online-DT's initial temperature; with
-    /// α₀ = 1 the entropy term cancels the NLL's pull on the log-stds and the policy barely
-    /// sharpens for hundreds of iterations — see BENCHMARKS.md).
+    /// α₀ = 1 the entropy term cancels the NLL's pull on the log-stds).
     pub initial_log_alpha: f64,
     /// Forgetting factor λ of the metric EMA (paper sweep: 0.9–0.999).
     pub forgetting: f64,

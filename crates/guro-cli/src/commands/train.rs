@@ -34,7 +34,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         out: args.out.clone(),
         resume: args.resume.clone(),
         iterations: args.iterations.map(|n| n as usize),
-        optimizer: args.optimizer.map(Into::into),
+        optimizer: args.optimizer,
     };
     let mut bar = BarMonitor::new(!args.json || std::io::IsTerminal::is_terminal(&std::io::stderr()));
     let s = train(&opts, &stop, &mut bar)?;

@@ -65,11 +65,10 @@ pub struct CostWeights {
     /// w_Δa, action rate. Default 0.05.
     pub action_rate: f64,
     /// w_slip, horizontal speed of feet touching the ground (stance feet should not skate).
-    /// Default 0 (off): in a first sweep it made MPPI faster on flat ground but less stable,
-    /// see BENCHMARKS.md.
+    /// Default 0 (off).
     pub foot_slip: f64,
-    /// w_gait, foot-height tracking of the trot pattern. Default 60 (weaker gait shaping
-    /// leaves MPPI with 64 samples shuffling in place; see BENCHMARKS.md).
+    /// w_gait, foot-height tracking of the trot pattern. Default 60: a sampling planner with
+    /// tens of samples walks only with strong gait shaping.
     pub gait: f64,
     /// w_fall, paid in every step that ends in a failure state. Default 50.
     pub fall: f64,
@@ -95,7 +94,8 @@ impl Default for CostWeights {
     }
 }
 
-/// The trot pattern the gait term tracks.
+/// The periodic foot pattern: the clock and phases the gait term tracks (and the feedforward
+/// follows), the swing clearance and where it is measured from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GaitConfig {
@@ -115,56 +115,63 @@ pub struct GaitConfig {
     /// the terrain its clearance is measured from (m): the clearance is over the highest point
     /// within this distance ([`LocomotionTask::gait_clearance`]). Default 0 (the terrain under
     /// the foot); `stairs` uses 0.08, so a foot in front of a riser is asked to clear the
-    /// tread above it instead of being held down to the tread it is on (BENCHMARKS.md).
+    /// tread above it instead of being held down to the tread it is on.
     pub clearance_lookahead: f64,
-    /// Feedforward stepping pattern ([`Task::prior_action`]) that MPPI plans corrections to.
-    /// Default `trot`: with it MPPI walks faster and steadier on every task (BENCHMARKS.md).
-    pub prior: GaitPrior,
-    /// `joint` prior: calf flexion at mid-swing, in action units (× action_scale rad). Default 0.6.
-    pub prior_calf: f64,
-    /// `joint` prior: thigh flexion at mid-swing, in action units. Default 0.3.
-    pub prior_thigh: f64,
-    /// `trot` prior: foot lift at mid-swing in the hip frame (m). Default 0.06 (the servos lag,
-    /// so the real clearance is about half).
-    pub prior_swing_height: f64,
-    /// `trot` prior: factor on the stance sweep, which is otherwise exactly the commanded
-    /// speed times the stance time. Default 1; `stairs` uses 1.5: the servos lag, so the feet
-    /// travel less than they are commanded to, and on the stairs the gait fell behind the
-    /// 0.4 m/s that success needs (BENCHMARKS.md).
-    pub prior_stride_scale: f64,
-    /// `trot` prior: fraction of the swing spent rising to full height (and, mirrored,
-    /// descending): the lift is `prior_swing_height · min(1, sin(πs) / sin(π·rise))` over the
-    /// swing phase s ∈ [0, 1]. Default 0.5 (a plain half-sine); smaller values give a flat-topped
-    /// swing that clears a step before moving over it.
-    pub prior_swing_rise: f64,
 }
 
 impl Default for GaitConfig {
     fn default() -> Self {
+        Self { frequency: 2.0, duty: 0.75, offsets: [0.0, 0.5, 0.5, 0.0], amplitude: 0.03, clearance_lookahead: 0.0 }
+    }
+}
+
+/// The feedforward stepping pattern (`Task::prior_action`) that a planner adds its corrections
+/// to. It follows the clock and phases of [`GaitConfig`]; it is not part of the observation or
+/// the reward.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeedforwardConfig {
+    /// Which pattern. Default `trot`: MPPI walks faster and steadier with it on every task.
+    pub pattern: FeedforwardPattern,
+    /// `joint`: calf flexion at mid-swing, in action units (× action_scale rad). Default 0.6.
+    pub calf: f64,
+    /// `joint`: thigh flexion at mid-swing, in action units. Default 0.3.
+    pub thigh: f64,
+    /// `trot`: foot lift at mid-swing in the hip frame (m). Default 0.06 (the servos lag, so
+    /// the real clearance is about half).
+    pub swing_height: f64,
+    /// `trot`: factor on the stance sweep, which is otherwise exactly the commanded speed times
+    /// the stance time. Default 1 (the servos lag, so the feet travel less than commanded;
+    /// `stairs` uses 1.5).
+    pub stride_scale: f64,
+    /// `trot`: fraction of the swing spent rising to full height (and, mirrored, descending):
+    /// the lift is `swing_height · min(1, sin(πs) / sin(π·rise))` over the swing phase
+    /// s ∈ [0, 1]. Default 0.5 (a plain half-sine); smaller values give a flat-topped swing that
+    /// clears a step before moving over it.
+    pub swing_rise: f64,
+}
+
+impl Default for FeedforwardConfig {
+    fn default() -> Self {
         Self {
-            frequency: 2.0,
-            duty: 0.75,
-            offsets: [0.0, 0.5, 0.5, 0.0],
-            amplitude: 0.03,
-            clearance_lookahead: 0.0,
-            prior: GaitPrior::Trot,
-            prior_calf: 0.6,
-            prior_thigh: 0.3,
-            prior_swing_height: 0.06,
-            prior_stride_scale: 1.0,
-            prior_swing_rise: 0.5,
+            pattern: FeedforwardPattern::Trot,
+            calf: 0.6,
+            thigh: 0.3,
+            swing_height: 0.06,
+            stride_scale: 1.0,
+            swing_rise: 0.5,
         }
     }
 }
 
-/// The feedforward stepping pattern of [`GaitConfig::prior`].
+/// The stepping patterns of [`FeedforwardConfig::pattern`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum GaitPrior {
+pub enum FeedforwardPattern {
     /// No feedforward: MPPI plans the joint targets from zero (the standing pose).
     None,
-    /// Joint space: each swing leg flexes thigh and calf by `prior_thigh`, `prior_calf` ×
-    /// the swing profile.
+    /// Joint space: each swing leg flexes thigh and calf by `thigh`, `calf` × the swing
+    /// profile.
     Joint,
     /// Cartesian trot: in each hip's sagittal plane the stance foot sweeps backwards by one
     /// stride (command v_x × stance time) while the swing foot returns on a raised arc; joint
@@ -234,8 +241,10 @@ pub struct LocomotionConfig {
     pub height_scan: bool,
     /// Stage cost weights.
     pub cost: CostWeights,
-    /// Trot pattern for the gait term.
+    /// The foot pattern: its clock and phases for the gait term and the feedforward.
     pub gait: GaitConfig,
+    /// The feedforward stepping pattern planners add their corrections to.
+    pub feedforward: FeedforwardConfig,
     /// Failure conditions.
     pub termination: TerminationConfig,
     /// Reset distribution.
@@ -257,6 +266,7 @@ impl Default for LocomotionConfig {
             height_scan: false,
             cost: CostWeights::default(),
             gait: GaitConfig::default(),
+            feedforward: FeedforwardConfig::default(),
             termination: TerminationConfig::default(),
             reset: ResetConfig::default(),
         }
@@ -297,14 +307,9 @@ impl LocomotionConfig {
                     height_scan: true,
                     // the gait term measures clearance from the tread ahead, the feet swing
                     // higher and the prior's stride is longer: the blind 6 cm / 3 cm trot
-                    // stubs its toes on the risers (BENCHMARKS.md, "stairs")
-                    gait: GaitConfig {
-                        clearance_lookahead: 0.08,
-                        amplitude: 0.06,
-                        prior_swing_height: 0.12,
-                        prior_stride_scale: 1.5,
-                        ..base.gait
-                    },
+                    // stubs its toes on the risers
+                    gait: GaitConfig { clearance_lookahead: 0.08, amplitude: 0.06, ..base.gait },
+                    feedforward: FeedforwardConfig { swing_height: 0.12, stride_scale: 1.5, ..base.feedforward },
                     ..base
                 }
             }
@@ -318,9 +323,9 @@ impl LocomotionConfig {
                 // On μ 0.3 every open-loop stepping pattern slides (the margin over tan 15° is
                 // 12 %); only a force-controlled crawl (guro_mpc::crawl) steps without sliding.
                 // So: no trot prior, and a stance-foot slip penalty that makes MPPI hold its
-                // ground instead of pushing its feet into a slide (BENCHMARKS.md).
+                // ground instead of pushing its feet into a slide.
                 cost: CostWeights { foot_slip: 5.0, ..base.cost },
-                gait: GaitConfig { prior: GaitPrior::None, ..base.gait },
+                feedforward: FeedforwardConfig { pattern: FeedforwardPattern::None, ..base.feedforward },
                 ..base
             },
             other => return Err(SimError::UnknownTask { name: other.to_string() }),
@@ -366,9 +371,9 @@ impl LocomotionConfig {
             ("cost.fall", c.fall),
             ("gait.amplitude", self.gait.amplitude),
             ("gait.clearance_lookahead", self.gait.clearance_lookahead),
-            ("gait.prior_calf", self.gait.prior_calf),
-            ("gait.prior_thigh", self.gait.prior_thigh),
-            ("gait.prior_swing_height", self.gait.prior_swing_height),
+            ("feedforward.calf", self.feedforward.calf),
+            ("feedforward.thigh", self.feedforward.thigh),
+            ("feedforward.swing_height", self.feedforward.swing_height),
             ("reset.joint_noise", self.reset.joint_noise),
             ("reset.joint_vel_noise", self.reset.joint_vel_noise),
             ("reset.yaw_noise", self.reset.yaw_noise),
@@ -377,9 +382,9 @@ impl LocomotionConfig {
             nonneg(k, v)?;
         }
         pos("gait.frequency", self.gait.frequency)?;
-        pos("gait.prior_stride_scale", self.gait.prior_stride_scale)?;
-        if !(self.gait.prior_swing_rise > 0.0 && self.gait.prior_swing_rise <= 0.5) {
-            return Err(bad("gait.prior_swing_rise", "a fraction in (0, 0.5]"));
+        pos("feedforward.stride_scale", self.feedforward.stride_scale)?;
+        if !(self.feedforward.swing_rise > 0.0 && self.feedforward.swing_rise <= 0.5) {
+            return Err(bad("feedforward.swing_rise", "a fraction in (0, 0.5]"));
         }
         if !(self.gait.duty > 0.0 && self.gait.duty < 1.0) {
             return Err(bad("gait.duty", "a fraction in (0, 1)"));

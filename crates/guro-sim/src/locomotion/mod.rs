@@ -36,15 +36,15 @@
 //! # Feedforward gait
 //!
 //! [`Task::prior_action`] is the stepping pattern a planner adds its corrections to
-//! ([`GaitPrior`]; default the Cartesian trot of [`LocomotionTask::trot_feet`], on the same
+//! ([`FeedforwardConfig`]; default the Cartesian trot of [`LocomotionTask::trot_feet`], on the same
 //! clock and phases as z_f*). It is not part of the observation or the reward.
 
 mod config;
 mod cost;
 
 pub use config::{
-    Command, CostWeights, GaitConfig, GaitPrior, LocomotionConfig, PROPRIO_DIM, ResetConfig, SCAN_POINTS, TASK_NAMES,
-    TerminationConfig,
+    Command, CostWeights, FeedforwardConfig, FeedforwardPattern, GaitConfig, LocomotionConfig, PROPRIO_DIM,
+    ResetConfig, SCAN_POINTS, TASK_NAMES, TerminationConfig,
 };
 use config::{LOOKAHEAD_POINTS, SCAN_X, SCAN_Y};
 pub use cost::CostTerms;
@@ -198,14 +198,14 @@ impl LocomotionTask {
     /// Foot targets (x, z) of the `trot` prior in each thigh-joint frame at time `t` (m),
     /// [`crate::robot::LEGS`] order: around the standing pose's foot position (moved under the
     /// hip along gravity on a slope), the stance foot moves back linearly over one stride
-    /// L = v_x* · duty / frequency · `prior_stride_scale` and the swing foot returns on a smooth arc
-    /// `prior_swing_height` high. The pattern is blind: it ignores the terrain's relief
+    /// L = v_x* · duty / frequency · `feedforward.stride_scale` and the swing foot returns on a
+    /// smooth arc `feedforward.swing_height` high. The pattern is blind: it ignores the terrain's relief
     /// (MPPI's corrections handle it).
     #[must_use]
     pub fn trot_feet(&self, t: f64) -> [(f64, f64); 4] {
         use std::f64::consts::PI;
-        let g = &self.config.gait;
-        let stride = self.config.command.vx * g.duty / g.frequency * g.prior_stride_scale;
+        let (g, ff) = (&self.config.gait, &self.config.feedforward);
+        let stride = self.config.command.vx * g.duty / g.frequency * ff.stride_scale;
         // On a slope (trunk parallel to it) the neutral feet sit under the hips along gravity,
         // so that the legs push vertically: back by the leg length × tan(slope).
         let f = self.terrain.forward();
@@ -218,8 +218,8 @@ impl LocomotionTask {
                 (phase, None) => (x0 + stride * (0.5 - phase / g.duty), z0),
                 (_, Some(s)) => {
                     let blend = 0.5 * (1.0 - (PI * s).cos());
-                    let lift = ((PI * s).sin() / (PI * g.prior_swing_rise).sin()).min(1.0);
-                    (x0 + stride * (blend - 0.5), z0 + g.prior_swing_height * lift)
+                    let lift = ((PI * s).sin() / (PI * ff.swing_rise).sin()).min(1.0);
+                    (x0 + stride * (blend - 0.5), z0 + ff.swing_height * lift)
                 }
             };
         }
@@ -511,17 +511,17 @@ impl Task for LocomotionTask {
     }
 
     fn prior_action(&self, time: f64, out: &mut [f64]) {
-        let g = &self.config.gait;
-        match g.prior {
-            GaitPrior::None => out.iter_mut().for_each(|a| *a = 0.0),
-            GaitPrior::Joint => {
+        let ff = &self.config.feedforward;
+        match ff.pattern {
+            FeedforwardPattern::None => out.iter_mut().for_each(|a| *a = 0.0),
+            FeedforwardPattern::Joint => {
                 for (leg, s) in self.swing_profile(time).iter().enumerate() {
                     out[3 * leg] = 0.0;
-                    out[3 * leg + 1] = g.prior_thigh * s;
-                    out[3 * leg + 2] = -g.prior_calf * s;
+                    out[3 * leg + 1] = ff.thigh * s;
+                    out[3 * leg + 2] = -ff.calf * s;
                 }
             }
-            GaitPrior::Trot => {
+            FeedforwardPattern::Trot => {
                 let scale = self.config.action_scale;
                 for (leg, (x, z)) in self.trot_feet(time).iter().enumerate() {
                     let (thigh, calf) = leg::joint_angles(*x, *z);
