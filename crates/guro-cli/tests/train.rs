@@ -100,7 +100,7 @@ fn resume_continues_exactly() {
     // (and not only the model) has to survive the resume
     let cfg = tmp.path().join("cfg.toml");
     let smoke = std::fs::read_to_string(SMOKE).unwrap();
-    std::fs::write(&cfg, smoke.replace("[buffer]", "[optim]\ntrpo_initial_step = true\n\n[buffer]")).unwrap();
+    std::fs::write(&cfg, smoke.replace("[buffer]", "[optim.trust]\ntrpo_initial_step = true\n\n[buffer]")).unwrap();
     for opt in ["riemannian", "adam"] {
         let (a, b) = (tmp.path().join(format!("{opt}-straight")), tmp.path().join(format!("{opt}-resumed")));
         let c = cfg.to_str().unwrap();
@@ -203,10 +203,10 @@ fn config_errors_name_the_key() {
         assert!(!out.exists(), "a run folder was created for a bad config");
         e
     };
-    let e = bad("[optim]\nmax_kll = 0.1");
-    assert!(e.contains("optim.max_kll") && e.contains("bad.toml"), "{e}");
-    let e = bad("[optim]\nmax_kl = nan");
-    assert!(e.contains("optim.max_kl"), "{e}");
+    let e = bad("[optim.trust]\nmax_kll = 0.1");
+    assert!(e.contains("optim.trust.max_kll") && e.contains("bad.toml"), "{e}");
+    let e = bad("[optim.trust]\nmax_kl = nan");
+    assert!(e.contains("optim.trust.max_kl"), "{e}");
     let e = bad("batch = \"many\"");
     assert!(e.contains("batch") && e.contains("bad.toml"), "{e}");
     let e = bad("[mppi]\nsamples = 0");

@@ -177,7 +177,7 @@ impl Trainer {
         let device = plain.autodiff();
         let model = dt_config.init(&device);
         let o = &config.optim;
-        let optimizer = Optimizer::new(config.optimizer, o.dual(), o.metric(), o.trust(), o.lr);
+        let optimizer = Optimizer::new(config.optimizer, o.dual, o.metric, o.trust, o.lr);
         let buffer = ReplayBuffer::new(config.buffer.capacity_steps);
         Self {
             config,
@@ -377,7 +377,7 @@ impl Trainer {
 
     fn record(&self, reports: &[StepReport], mppi: &[EpisodeMetrics], eval: Option<EvalSummary>) -> IterationRecord {
         let n = reports.len().max(1) as f64;
-        let target = self.config.optim.target_entropy;
+        let target = self.config.optim.dual.target_entropy;
         let last = reports.last().copied().unwrap_or_default();
         let taken: Vec<&StepReport> = reports.iter().filter(|r| r.accepted).collect();
         let counts = self.buffer.counts();

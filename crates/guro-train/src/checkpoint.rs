@@ -162,9 +162,9 @@ pub fn load(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
         &mut trainer.optimizer,
         guro_optim::Optimizer::new(
             trainer.config.optimizer,
-            trainer.config.optim.dual(),
-            trainer.config.optim.metric(),
-            trainer.config.optim.trust(),
+            trainer.config.optim.dual,
+            trainer.config.optim.metric,
+            trainer.config.optim.trust,
             trainer.config.optim.lr,
         ),
     );

@@ -169,86 +169,31 @@ impl DtConfig {
     }
 }
 
-/// The optimiser: the paper's Riemannian trust region (δ_H 0.2, δ_KL 0.01, c 0.8, ε 1e-4,
-/// η_θ and λ from the paper's sweep ranges) and the learning rate of the Adam/SGD ablations.
+/// The optimiser, as guro-optim's own settings: the entropy dual (δ_H 0.2, η_β 1e-3, β₀ =
+/// ln 0.1), the metric (λ 0.99, ε 1e-4), the trust region (δ_KL 0.01, c 0.8, η_θ 1e-4, the
+/// TRPO-style initial step) and the learning rate of the Adam/SGD ablations.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OptimConfig {
-    /// Entropy lower bound δ_H.
-    pub target_entropy: f64,
-    /// Dual learning rate η_β.
-    pub dual_lr: f64,
-    /// Initial β = log α (default ln 0.1: α₀ = 0.1, Online-DT's initial temperature; with
-    /// α₀ = 1 the entropy term cancels the NLL's pull on the log-stds).
-    pub initial_log_alpha: f64,
-    /// Forgetting factor λ of the metric EMA (paper sweep: 0.9–0.999).
-    pub forgetting: f64,
-    /// ε of Ĝ = mT (ĝ ⊙ ĝ + ε).
-    pub epsilon: f64,
-    /// Trust-region bound δ_KL.
-    pub max_kl: f64,
-    /// Contraction factor c of the line search.
-    pub contraction: f64,
-    /// Re-initialised step size η_θ (paper sweep: 1e-5–1e-3).
-    pub step_size: f64,
-    /// Line-search tries before the step is rejected.
-    pub max_backtracks: usize,
-    /// Option: start the line search from √(2δ_KL / dᵀḠd) (default on: it wins the
-    /// convergence benchmark; false = the paper's rule).
-    pub trpo_initial_step: bool,
-    /// Option, with `trpo_initial_step`: start each line search one contraction above the
-    /// fraction of the TRPO step accepted the time before (default on: the same steps in the
-    /// runs measured, ≈ 1 backtrack instead of ≈ 14; false = start at the trust-region
-    /// boundary every time).
-    pub adaptive_start: bool,
+    /// The entropy dual's start: δ_H (`target_entropy`), η_β (`lr`) and β₀ = log α₀ (`beta`;
+    /// default ln 0.1: α₀ = 0.1, Online-DT's initial temperature — with α₀ = 1 the entropy term
+    /// cancels the NLL's pull on the log-stds).
+    pub dual: EntropyDual,
+    /// The diagonal metric (forgetting factor λ, paper sweep 0.9–0.999; ε).
+    pub metric: MetricConfig,
+    /// The KL trust region and its line search (η_θ is `initial_step`, paper sweep 1e-5–1e-3).
+    pub trust: TrustRegionConfig,
     /// Learning rate of the Adam and SGD ablations (Online-DT: 1e-4).
     pub lr: f64,
 }
 
 impl Default for OptimConfig {
     fn default() -> Self {
-        let m = MetricConfig::default();
-        let t = TrustRegionConfig::default();
         Self {
-            target_entropy: 0.2,
-            dual_lr: 1e-3,
-            initial_log_alpha: 0.1f64.ln(),
-            forgetting: m.forgetting,
-            epsilon: m.epsilon,
-            max_kl: t.max_kl,
-            contraction: t.contraction,
-            step_size: t.initial_step,
-            max_backtracks: t.max_backtracks,
-            trpo_initial_step: t.trpo_initial_step,
-            adaptive_start: t.adaptive_start,
+            dual: EntropyDual::new(0.2, 1e-3, 0.1f64.ln()),
+            metric: MetricConfig::default(),
+            trust: TrustRegionConfig::default(),
             lr: 1e-4,
-        }
-    }
-}
-
-impl OptimConfig {
-    /// The entropy dual.
-    #[must_use]
-    pub fn dual(&self) -> EntropyDual {
-        EntropyDual::new(self.target_entropy, self.dual_lr, self.initial_log_alpha)
-    }
-
-    /// The metric settings.
-    #[must_use]
-    pub fn metric(&self) -> MetricConfig {
-        MetricConfig { forgetting: self.forgetting, epsilon: self.epsilon }
-    }
-
-    /// The trust-region settings.
-    #[must_use]
-    pub fn trust(&self) -> TrustRegionConfig {
-        TrustRegionConfig {
-            max_kl: self.max_kl,
-            contraction: self.contraction,
-            initial_step: self.step_size,
-            max_backtracks: self.max_backtracks,
-            trpo_initial_step: self.trpo_initial_step,
-            adaptive_start: self.adaptive_start,
         }
     }
 }
@@ -275,8 +220,8 @@ impl TrainConfig {
     /// ```
     /// let mut c = guro_train::TrainConfig::default();
     /// assert!(c.validate().is_ok());
-    /// c.optim.max_kl = f64::NAN;
-    /// assert!(c.validate().unwrap_err().to_string().contains("optim.max_kl"));
+    /// c.optim.trust.max_kl = f64::NAN;
+    /// assert!(c.validate().unwrap_err().to_string().contains("optim.trust.max_kl"));
     /// ```
     pub fn validate(&self) -> Result<(), ConfigError> {
         use guro_sim::check;
@@ -333,15 +278,15 @@ impl TrainConfig {
         count("dt.max_timestep", d.max_timestep)?;
         pos("dt.return_scale", d.return_scale)?;
         let o = &self.optim;
-        finite("optim.target_entropy", o.target_entropy)?;
-        pos("optim.dual_lr", o.dual_lr)?;
-        finite("optim.initial_log_alpha", o.initial_log_alpha)?;
-        unit("optim.forgetting", o.forgetting)?;
-        pos("optim.epsilon", o.epsilon)?;
-        pos("optim.max_kl", o.max_kl)?;
-        unit("optim.contraction", o.contraction)?;
-        pos("optim.step_size", o.step_size)?;
-        count("optim.max_backtracks", o.max_backtracks)?;
+        finite("optim.dual.target_entropy", o.dual.target_entropy)?;
+        pos("optim.dual.lr", o.dual.lr)?;
+        finite("optim.dual.beta", o.dual.beta)?;
+        unit("optim.metric.forgetting", o.metric.forgetting)?;
+        pos("optim.metric.epsilon", o.metric.epsilon)?;
+        pos("optim.trust.max_kl", o.trust.max_kl)?;
+        unit("optim.trust.contraction", o.trust.contraction)?;
+        pos("optim.trust.initial_step", o.trust.initial_step)?;
+        count("optim.trust.max_backtracks", o.trust.max_backtracks)?;
         pos("optim.lr", o.lr)?;
         self.mppi.validate().map_err(|e| match e {
             guro_mpc::MpcError::InvalidConfig { ref field, .. } => {
@@ -377,7 +322,8 @@ mod tests {
     fn every_shipped_config_is_valid() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
         let mut seen = 0;
-        for entry in std::fs::read_dir(&dir).unwrap() {
+        let entries = std::fs::read_dir(&dir).unwrap().chain(std::fs::read_dir(dir.join("experiments")).unwrap());
+        for entry in entries {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
                 let c: TrainConfig = crate::overlay::overlay_file(&TrainConfig::default(), &path)
@@ -386,7 +332,7 @@ mod tests {
                 seen += 1;
             }
         }
-        assert!(seen >= 3, "only {seen} configs in {}", dir.display());
+        assert!(seen >= 7, "only {seen} configs in {}", dir.display());
     }
 
     #[test]
@@ -394,8 +340,11 @@ mod tests {
         let c = TrainConfig::default();
         assert_eq!((c.batch, c.gamma, c.mppi.horizon), (64, 0.99, 25));
         let o = c.optim;
-        assert_eq!((o.target_entropy, o.max_kl, o.contraction, o.epsilon), (0.2, 0.01, 0.8, 1e-4));
-        assert!((1e-5..=1e-3).contains(&o.step_size) && (0.9..=0.999).contains(&o.forgetting));
+        assert_eq!(
+            (o.dual.target_entropy, o.trust.max_kl, o.trust.contraction, o.metric.epsilon),
+            (0.2, 0.01, 0.8, 1e-4)
+        );
+        assert!((1e-5..=1e-3).contains(&o.trust.initial_step) && (0.9..=0.999).contains(&o.metric.forgetting));
         assert_eq!(c.mppi.process_noise, 0.01);
         c.validate().unwrap();
     }

@@ -77,7 +77,10 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
     // the settings `guro train` runs with, and the Riemannian update with its line search
     // started at the trust-region boundary every time (`adaptive_start = false`)
     let defaults = guro_train::OptimConfig::default();
-    let boundary = guro_train::OptimConfig { adaptive_start: false, ..defaults };
+    let boundary = guro_train::OptimConfig {
+        trust: guro_optim::TrustRegionConfig { adaptive_start: false, ..defaults.trust },
+        ..defaults
+    };
     for (key, kind, o) in [
         ("riemannian", OptimizerKind::Riemannian, &defaults),
         ("riemannian_boundary_start", OptimizerKind::Riemannian, &boundary),
@@ -86,7 +89,7 @@ pub fn run(args: &BenchDtArgs) -> Result<()> {
     ] {
         let mut model = cfg.init(&device);
         params = model.num_params();
-        let mut opt = Optimizer::new(kind, o.dual(), o.metric(), o.trust(), o.lr);
+        let mut opt = Optimizer::new(kind, o.dual, o.metric, o.trust, o.lr);
         let mut times = Vec::new();
         for i in 0..=n {
             let w = sample_windows(&trajs, batch, context, 0.99, cfg.max_timestep, &mut rng, &device);

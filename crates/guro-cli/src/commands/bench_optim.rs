@@ -144,7 +144,7 @@ fn run_variant(v: &Variant, args: &BenchOptimArgs, cfg: &DecisionTransformerConf
     let eval_window = sample_windows(&held, 256, cfg.context, 0.99, cfg.max_timestep, &mut rng, &device);
     let eval_batch = DtBatch::new(&model, eval_window.clone(), &mut rng);
     let initial_nll = eval_batch.nll(&model);
-    let dual = guro_train::OptimConfig::default().dual();
+    let dual = guro_train::OptimConfig::default().dual;
     let mut opt = Optimizer::new(v.kind, dual, v.metric, v.trust, v.lr);
     let (mut curve, mut times, mut accepted) = (vec![(0, initial_nll)], Vec::new(), 0usize);
     let (mut hit, mut hit_s, mut wall) = (None, None, 0.0);
