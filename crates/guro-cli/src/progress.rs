@@ -79,12 +79,12 @@ impl guro_train::Monitor for BarMonitor {
         attach(&self.bar);
     }
 
-    fn iteration(&mut self, record: &guro_train::IterationRecord, last_eval: Option<&guro_train::EvalSummary>) {
-        self.bar.set_position(record.iteration as u64);
+    fn iteration(&mut self, progress: &guro_train::Progress, loss: f64, last_eval: Option<&guro_train::EvalSummary>) {
+        self.bar.set_position(progress.iteration as u64);
         self.bar.set_message(format!(
             "env {}  loss {:.3}  eval {}",
-            record.env_steps,
-            record.loss,
+            progress.env_steps,
+            loss,
             last_eval.map_or("-".into(), |e| format!("{:.2}", e.mean_return))
         ));
     }

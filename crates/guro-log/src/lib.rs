@@ -6,7 +6,7 @@
 //! - [`EpisodeLog`]: a run log as an observer of [`guro_sim::run_episode`].
 //! - [`atomic`]: files written to a temporary sibling and renamed, so a crash never leaves a
 //!   half-written file.
-//! - [`plot`]: PNG line charts (learning curves).
+//! - [`plot`]: PNG line charts (learning curves); [`CsvTable`]: CSV columns from a record struct.
 //! - [`Context`], [`ContextError`], [`bail!`]: errors that say what was being done.
 //!
 //! # Example
@@ -34,9 +34,11 @@ mod observer;
 pub mod plot;
 mod scene;
 pub mod schemas;
+mod table;
 mod writer;
 
 pub use atomic::{commit_atomic, open_atomic, write_atomic};
 pub use error::{Cause, Context, ContextError, LogError, Result, error_chain};
 pub use observer::EpisodeLog;
+pub use table::CsvTable;
 pub use writer::{Level, RunLog, RunMeta, ns};

@@ -475,3 +475,49 @@ impl Controller for Behaviour<'_> {
         self.episode.rewards.push(outcome.reward as f32);
     }
 }
+
+impl crate::Algorithm for Trainer {
+    type Record = IterationRecord;
+
+    fn iteration(&mut self, stop: &AtomicBool, log: Option<EvalLog<'_>>) -> Result<Option<IterationRecord>> {
+        Trainer::iteration(self, stop, log)
+    }
+
+    fn progress(&self) -> &Progress {
+        &self.progress
+    }
+
+    fn progress_mut(&mut self) -> &mut Progress {
+        &mut self.progress
+    }
+
+    fn save(&self, dir: &std::path::Path) -> Result<std::path::PathBuf> {
+        crate::checkpoint::save_trainer(dir, self)
+    }
+
+    fn restore(&mut self, dir: &std::path::Path) -> Result<()> {
+        crate::checkpoint::load_trainer(dir, self)
+    }
+}
+
+impl crate::Report for IterationRecord {
+    fn template() -> Self {
+        Self { eval: Some(EvalSummary::default()), ..Self::default() }
+    }
+
+    fn evaluation(&self) -> Option<EvalSummary> {
+        self.eval
+    }
+
+    fn loss(&self) -> f64 {
+        self.loss
+    }
+
+    fn behaviour_mean_reward(&self) -> f64 {
+        self.mppi_mean_reward
+    }
+
+    fn set_timers(&mut self, timers: Timers) {
+        self.timers = timers;
+    }
+}

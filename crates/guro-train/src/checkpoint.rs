@@ -1,4 +1,5 @@
-//! Resumable training checkpoints. Each is a folder `checkpoints/iter-NNNNNN/` holding
+//! Resumable training checkpoints: folders `checkpoints/iter-NNNNNN/` written by [`commit`]
+//! with what the algorithm saves ([`crate::Algorithm::save`]). GuRO's ([`save_trainer`]) holds
 //!
 //! | file | content |
 //! |---|---|
@@ -36,20 +37,38 @@ pub struct TrainerFile {
     pub progress: Progress,
 }
 
-/// Writes the checkpoint of `trainer` under `dir/checkpoints/`; returns the model file.
+/// Writes checkpoint `iteration` of a run under `dir/checkpoints/`: `save` fills the new
+/// folder (see [`crate::Algorithm::save`]) and returns the policy's file in it; the folder is
+/// moved into place and named by `LATEST` only when complete.
 ///
 /// # Errors
-/// I/O errors naming the file.
-pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
+/// I/O errors naming the file, or those of `save`.
+pub fn commit(dir: &Path, iteration: usize, save: impl FnOnce(&Path) -> Result<PathBuf>) -> Result<PathBuf> {
     let root = dir.join("checkpoints");
     std::fs::create_dir_all(&root).with_context(|| format!("cannot create '{}'", root.display()))?;
-    let name = format!("iter-{:06}", trainer.progress.iteration);
+    let name = format!("iter-{iteration:06}");
     let tmp = root.join(format!("{name}.tmp"));
     let done = root.join(&name);
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).with_context(|| format!("cannot remove '{}'", tmp.display()))?;
     }
     std::fs::create_dir_all(&tmp).with_context(|| format!("cannot create '{}'", tmp.display()))?;
+    let policy = save(&tmp)?;
+    let relative = policy.strip_prefix(&tmp).map(Path::to_path_buf).unwrap_or(policy);
+    if done.exists() {
+        std::fs::remove_dir_all(&done).with_context(|| format!("cannot remove '{}'", done.display()))?;
+    }
+    std::fs::rename(&tmp, &done).with_context(|| format!("cannot move '{}' into place", tmp.display()))?;
+    write_atomic(&root.join("LATEST"), name.as_bytes())?;
+    Ok(done.join(relative))
+}
+
+/// Writes GuRO's state into the checkpoint folder `dir`: the DT (`model.ckpt`), the
+/// optimiser, the replay buffer and the counters; returns the model file.
+///
+/// # Errors
+/// I/O errors naming the file.
+pub fn save_trainer(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
     let meta = CheckpointMeta {
         config: trainer.dt_config.clone(),
         normalizer: trainer
@@ -65,20 +84,16 @@ pub fn save(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
             "action_space": trainer.config.action_space,
         }),
     };
-    guro_dt::checkpoint::save(&tmp.join("model.ckpt"), &trainer.model, &meta)?;
+    let model = dir.join("model.ckpt");
+    guro_dt::checkpoint::save(&model, &trainer.model, &meta)?;
     let state =
         trainer.optimizer.state().map_err(|e| ContextError::msg(format!("cannot serialise the optimiser: {e}")))?;
-    save_optimizer(&tmp.join("optimizer.safetensors"), &state)?;
-    trainer.buffer.save(&tmp.join("buffer.safetensors"))?;
+    save_optimizer(&dir.join("optimizer.safetensors"), &state)?;
+    trainer.buffer.save(&dir.join("buffer.safetensors"))?;
     let file = TrainerFile { task: trainer.task.name().into(), seed: trainer.seed, progress: trainer.progress };
-    let p = tmp.join("trainer.json");
+    let p = dir.join("trainer.json");
     std::fs::write(&p, serde_json::to_vec_pretty(&file)?).with_context(|| format!("cannot write '{}'", p.display()))?;
-    if done.exists() {
-        std::fs::remove_dir_all(&done).with_context(|| format!("cannot remove '{}'", done.display()))?;
-    }
-    std::fs::rename(&tmp, &done).with_context(|| format!("cannot move '{}' into place", tmp.display()))?;
-    write_atomic(&root.join("LATEST"), name.as_bytes())?;
-    Ok(done.join("model.ckpt"))
+    Ok(model)
 }
 
 /// Copies `model` to `checkpoints/best.ckpt` (atomically).
@@ -141,11 +156,11 @@ pub fn latest(dir: &Path) -> Result<PathBuf> {
     }
 }
 
-/// Loads checkpoint folder `ckpt` into `trainer` (built from the run's saved config).
+/// Loads GuRO's checkpoint folder `ckpt` into `trainer` (built from the run's saved config).
 ///
 /// # Errors
 /// Missing or corrupt files, naming them; a checkpoint of another task.
-pub fn load(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
+pub fn load_trainer(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
     let p = ckpt.join("trainer.json");
     let file: TrainerFile =
         serde_json::from_slice(&std::fs::read(&p).with_context(|| format!("cannot read '{}'", p.display()))?)

@@ -24,10 +24,11 @@ use guro_sim::{LocomotionTask, Task};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::algorithm::{IterationRecord, Trainer};
+use crate::algorithm::{Progress, Trainer};
 use crate::checkpoint;
 use crate::config::TrainConfig;
 use crate::eval::{EvalLog, EvalSummary};
+use crate::learner::{Algorithm, Report};
 use guro_log::{Level, RunLog, RunMeta, write_atomic};
 
 /// What `guro train` was asked to do.
@@ -56,8 +57,9 @@ pub struct TrainOptions {
 pub trait Monitor {
     /// The run starts (or resumes) with `done` of `total` iterations completed.
     fn start(&mut self, _total: usize, _done: usize) {}
-    /// Iteration `record.iteration` finished; `last_eval` is the latest evaluation so far.
-    fn iteration(&mut self, _record: &IterationRecord, _last_eval: Option<&EvalSummary>) {}
+    /// Iteration `progress.iteration` finished with training loss `loss`; `last_eval` is the
+    /// latest evaluation so far.
+    fn iteration(&mut self, _progress: &Progress, _loss: f64, _last_eval: Option<&EvalSummary>) {}
     /// The run stopped (finished or interrupted); called before the summary is returned.
     fn finish(&mut self) {}
 }
@@ -100,46 +102,6 @@ pub struct TrainSummary {
     pub mppi_mean_reward: Option<f64>,
     /// Whether Ctrl-C stopped the run early.
     pub interrupted: bool,
-}
-
-const CSV_HEADER: &str = "iteration,env_steps,planner_steps,wall_s,sim_s,plan_s,learn_s,eval_s,loss,nll,entropy,alpha,kl,backtracks,accepted,step_size,mppi_return,mppi_mean_reward,mppi_success,buffer_episodes,buffer_predictions,buffer_steps,eval_return,eval_mean_reward,eval_success,eval_fell,eval_progress_m";
-
-fn csv_row(r: &IterationRecord) -> String {
-    let t = &r.timers;
-    let e = r.eval.map_or_else(
-        || ",,,,".to_string(),
-        |e| {
-            format!(
-                "{:?},{:?},{:?},{:?},{:?}",
-                e.mean_return, e.mean_reward, e.success_rate, e.fell_rate, e.mean_progress_m
-            )
-        },
-    );
-    format!(
-        "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:?},{:?},{:?},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{},{},{},{e}",
-        r.iteration,
-        r.env_steps,
-        r.planner_steps,
-        t.wall_s,
-        t.sim_s,
-        t.plan_s,
-        t.learn_s,
-        t.eval_s,
-        r.loss,
-        r.nll,
-        r.entropy,
-        r.alpha,
-        r.kl,
-        r.backtracks,
-        r.accepted,
-        r.step_size,
-        r.mppi_return,
-        r.mppi_mean_reward,
-        r.mppi_success,
-        r.buffer_episodes,
-        r.buffer_predictions,
-        r.buffer_steps,
-    )
 }
 
 /// Creates (or, for a resume, reads) the run folder and everything needed before any work.
@@ -243,8 +205,8 @@ fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
     Ok(())
 }
 
-/// Runs (or resumes) a training run. Raising `stop` (e.g. on Ctrl-C) ends it after the step in
-/// progress with a checkpoint; `monitor` is told of every iteration.
+/// Runs (or resumes) a GuRO training run. Raising `stop` (e.g. on Ctrl-C) ends it after the
+/// step in progress with a checkpoint; `monitor` is told of every iteration.
 ///
 /// # Errors
 /// Bad configuration, unwritable run folder (before any work), corrupt checkpoint, I/O.
@@ -252,146 +214,186 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
     let (dir, cfg, run, task_path) = prepare(opts)?;
     let task = task_of(&run, &task_path, &cfg)?;
     let mut trainer = Trainer::new(cfg.clone(), task.clone(), run.seed);
-    let mut rows: Vec<String> = Vec::new();
-    let csv_path = dir.join("metrics.csv");
-    if opts.resume.is_some() {
-        match checkpoint::latest(&dir) {
-            Ok(ckpt) => {
-                checkpoint::load(&ckpt, &mut trainer)?;
-                tracing::info!(
-                    "resuming {} from {} (iteration {})",
-                    dir.display(),
-                    ckpt.display(),
-                    trainer.progress.iteration
-                );
-            }
-            // stopped before the first iteration finished: nothing to load, start over
-            Err(_) => tracing::info!("{} has no checkpoint yet; starting it from iteration 0", dir.display()),
-        }
-        if let Ok(text) = std::fs::read_to_string(&csv_path) {
-            rows = text
-                .lines()
-                .skip(1)
-                .filter(|l| {
-                    l.split(',')
-                        .next()
-                        .and_then(|i| i.parse::<usize>().ok())
-                        .is_some_and(|i| i <= trainer.progress.iteration)
-                })
-                .map(str::to_string)
-                .collect();
-        }
-    }
-    let log_path = dir.join("train.mcap");
     let meta = RunMeta {
         command: "train".into(),
         task: task.name().into(),
         seed: run.seed,
         config: json!({ "train": cfg, "task": task.config() }),
     };
-    let mut log = RunLog::create(&log_path, task.as_ref(), &meta)?;
-    if opts.resume.is_some() {
-        carry_log(&log_path, &mut log, trainer.progress.log_clock_ns)?;
+    let settings = RunSettings {
+        iterations: cfg.iterations,
+        checkpoint_every: cfg.checkpoint_every,
+        keep_checkpoints: cfg.keep_checkpoints,
+        log_eval_episodes: cfg.log_eval_episodes,
+    };
+    let open_log = || RunLog::create(&dir.join("train.mcap"), task.as_ref(), &meta);
+    let banner = format!("guro train: task {} seed {} optimizer {:?}", task.name(), run.seed, cfg.optimizer);
+    run_loop(&mut trainer, &dir, &settings, opts.resume.is_some(), &open_log, &banner, stop, monitor)
+}
+
+/// The schedule of a run: how long, how often to checkpoint, how much to log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunSettings {
+    /// Iterations to reach.
+    pub iterations: usize,
+    /// Checkpoint every this many iterations (and after the last, on an improved evaluation
+    /// and on a stop).
+    pub checkpoint_every: usize,
+    /// Checkpoint folders kept (the newest), besides `best.ckpt`.
+    pub keep_checkpoints: usize,
+    /// Evaluation episodes of each evaluation written to the log.
+    pub log_eval_episodes: usize,
+}
+
+/// Drives `algorithm` in the run folder `dir` until `settings.iterations`, `stop` or an error:
+/// each iteration's record goes to `metrics.csv` and to `/train/scalars` in the log that
+/// `open_log` creates (with the earlier log's messages carried over on a resume), checkpoints
+/// are committed on schedule, and the plots are drawn at the end. With `resume` the algorithm
+/// is first restored from the run's latest checkpoint. Every learner runs through this loop.
+///
+/// # Errors
+/// Those of the algorithm, the log, the checkpoints and the CSV.
+#[allow(clippy::too_many_arguments)]
+pub fn run_loop<A: Algorithm>(
+    algorithm: &mut A,
+    dir: &Path,
+    settings: &RunSettings,
+    resume: bool,
+    open_log: &dyn Fn() -> guro_log::Result<RunLog>,
+    banner: &str,
+    stop: &AtomicBool,
+    monitor: &mut dyn Monitor,
+) -> Result<TrainSummary> {
+    let table = guro_log::CsvTable::new(&A::Record::template())?;
+    let mut rows: Vec<String> = Vec::new();
+    let csv_path = dir.join("metrics.csv");
+    if resume {
+        match checkpoint::latest(dir) {
+            Ok(ckpt) => {
+                algorithm.restore(&ckpt)?;
+                tracing::info!(
+                    "resuming {} from {} (iteration {})",
+                    dir.display(),
+                    ckpt.display(),
+                    algorithm.progress().iteration
+                );
+            }
+            // stopped before the first iteration finished: nothing to load, start over
+            Err(_) => tracing::info!("{} has no checkpoint yet; starting it from iteration 0", dir.display()),
+        }
+        if let Ok(text) = std::fs::read_to_string(&csv_path) {
+            let done = algorithm.progress().iteration;
+            rows = text
+                .lines()
+                .skip(1)
+                .filter(|l| l.split(',').next().and_then(|i| i.parse::<usize>().ok()).is_some_and(|i| i <= done))
+                .map(str::to_string)
+                .collect();
+        }
     }
-    log.log(
-        trainer.progress.log_clock_ns,
-        Level::Info,
-        &format!("guro train: task {} seed {} optimizer {:?}", task.name(), run.seed, cfg.optimizer),
-    )?;
+    let log_path = dir.join("train.mcap");
+    let mut log = open_log()?;
+    if resume {
+        carry_log(&log_path, &mut log, algorithm.progress().log_clock_ns)?;
+    }
+    log.log(algorithm.progress().log_clock_ns, Level::Info, banner)?;
 
-    monitor.start(cfg.iterations, trainer.progress.iteration);
+    monitor.start(settings.iterations, algorithm.progress().iteration);
 
+    let save = |algorithm: &A| checkpoint::commit(dir, algorithm.progress().iteration, |tmp| algorithm.save(tmp));
     let mut last_ckpt: Option<PathBuf> = None;
     let mut best: Option<PathBuf> =
         dir.join("checkpoints/best.ckpt").is_file().then(|| dir.join("checkpoints/best.ckpt"));
-    let mut last_record: Option<IterationRecord> = None;
+    let mut last_behaviour: Option<f64> = None;
     let mut last_eval: Option<EvalSummary> = None;
     let mut interrupted = false;
-    while trainer.progress.iteration < cfg.iterations {
-        let mut clock = trainer.progress.log_clock_ns;
-        let k = trainer.progress.iteration + 1;
+    while algorithm.progress().iteration < settings.iterations {
+        let mut clock = algorithm.progress().log_clock_ns;
+        let k = algorithm.progress().iteration + 1;
         let eval_log = EvalLog {
             log: &mut log,
-            episodes: cfg.log_eval_episodes,
+            episodes: settings.log_eval_episodes,
             clock_ns: &mut clock,
             extra: json!({ "iteration": k }),
         };
         let t0 = Instant::now();
-        let Some(mut record) = trainer.iteration(stop, Some(eval_log))? else {
+        let Some(mut record) = algorithm.iteration(stop, Some(eval_log))? else {
             interrupted = true;
             break;
         };
         let in_iteration = t0.elapsed().as_secs_f64();
-        trainer.progress.timers.wall_s += in_iteration;
-        record.timers.wall_s = trainer.progress.timers.wall_s;
-        log.write("/train/scalars", clock, &serde_json::to_value(record)?)?;
-        trainer.progress.log_clock_ns = clock + 1_000_000;
-        rows.push(csv_row(&record));
-        write_atomic(&csv_path, format!("{CSV_HEADER}\n{}\n", rows.join("\n")).as_bytes())?;
-        let improved = record.eval.is_some_and(|e| trainer.progress.best_eval_return == Some(e.mean_return));
-        if k.is_multiple_of(cfg.checkpoint_every) || k == cfg.iterations || improved {
-            let p = checkpoint::save(&dir, &trainer)?;
-            checkpoint::prune(&dir, cfg.keep_checkpoints)?;
+        algorithm.progress_mut().timers.wall_s += in_iteration;
+        record.set_timers(algorithm.progress().timers);
+        log.write("/train/scalars", clock, &serde_json::to_value(&record)?)?;
+        algorithm.progress_mut().log_clock_ns = clock + 1_000_000;
+        rows.push(table.row(&record)?);
+        write_atomic(&csv_path, format!("{}\n{}\n", table.header(), rows.join("\n")).as_bytes())?;
+        let eval = record.evaluation();
+        let improved = eval.is_some_and(|e| algorithm.progress().best_eval_return == Some(e.mean_return));
+        if k.is_multiple_of(settings.checkpoint_every) || k == settings.iterations || improved {
+            let p = save(algorithm)?;
+            checkpoint::prune(dir, settings.keep_checkpoints)?;
             if improved {
-                best = Some(checkpoint::save_best(&dir, &p)?);
+                best = Some(checkpoint::save_best(dir, &p)?);
             }
             last_ckpt = Some(p);
         }
-        if let Some(e) = record.eval {
+        if let Some(e) = eval {
             last_eval = Some(e);
             tracing::info!(
-                "iteration {k}: eval return {:.2}, mean reward {:.4}, success {:.0}% (MPPI mean reward {:.4})",
+                "iteration {k}: eval return {:.2}, mean reward {:.4}, success {:.0}% (behaviour mean reward {:.4})",
                 e.mean_return,
                 e.mean_reward,
                 100.0 * e.success_rate,
-                record.mppi_mean_reward
+                record.behaviour_mean_reward()
             );
         }
-        monitor.iteration(&record, last_eval.as_ref());
-        last_record = Some(record);
-        trainer.progress.timers.wall_s += t0.elapsed().as_secs_f64() - in_iteration;
+        monitor.iteration(algorithm.progress(), record.loss(), last_eval.as_ref());
+        last_behaviour = Some(record.behaviour_mean_reward());
+        algorithm.progress_mut().timers.wall_s += t0.elapsed().as_secs_f64() - in_iteration;
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
         }
     }
+    let progress = *algorithm.progress();
     if last_ckpt.is_none() || interrupted {
-        if trainer.progress.iteration > 0 {
-            last_ckpt = Some(checkpoint::save(&dir, &trainer)?);
-            checkpoint::prune(&dir, cfg.keep_checkpoints)?;
+        if progress.iteration > 0 {
+            last_ckpt = Some(save(algorithm)?);
+            checkpoint::prune(dir, settings.keep_checkpoints)?;
         } else {
             last_ckpt = None;
         }
     }
     monitor.finish();
-    if interrupted && trainer.progress.iteration == 0 {
+    if interrupted && progress.iteration == 0 {
         log.log(0, Level::Warning, "interrupted before the first iteration finished")?;
         tracing::warn!("interrupted before the first iteration finished; nothing was trained");
     } else if interrupted {
-        log.log(trainer.progress.log_clock_ns, Level::Warning, "interrupted; resume with --resume")?;
+        log.log(progress.log_clock_ns, Level::Warning, "interrupted; resume with --resume")?;
         tracing::warn!(
             "interrupted after iteration {}; continue with: guro train --resume {}",
-            trainer.progress.iteration,
+            progress.iteration,
             dir.display()
         );
     }
     log.finish()?;
     if rows.is_empty() {
         // nothing to plot yet
-    } else if let Err(e) = draw_plots(&dir, &csv_path) {
+    } else if let Err(e) = draw_plots(dir, &csv_path) {
         tracing::warn!("no plots: {}", guro_log::error_chain(&e));
     }
     Ok(TrainSummary {
         run_dir: dir.display().to_string(),
         checkpoint: last_ckpt.map(|p| p.display().to_string()),
         best_checkpoint: best.map(|p| p.display().to_string()),
-        iterations: trainer.progress.iteration,
-        env_steps: trainer.progress.env_steps,
-        planner_steps: trainer.progress.planner_steps,
-        wall_s: trainer.progress.timers.wall_s,
-        timers: trainer.progress.timers,
+        iterations: progress.iteration,
+        env_steps: progress.env_steps,
+        planner_steps: progress.planner_steps,
+        wall_s: progress.timers.wall_s,
+        timers: progress.timers,
         final_eval: last_eval,
-        mppi_mean_reward: last_record.map(|r| r.mppi_mean_reward),
+        mppi_mean_reward: last_behaviour,
         interrupted,
     })
 }
@@ -403,7 +405,7 @@ fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
     let (Some(it), Some(env), Some(loss), Some(ret), Some(mppi)) =
-        (col("iteration"), col("env_steps"), col("loss"), col("eval_return"), col("mppi_return"))
+        (col("iteration"), col("env_steps"), col("loss"), col("eval_mean_return"), col("mppi_return"))
     else {
         bail!("'{}' lacks the expected columns", csv.display());
     };
