@@ -138,7 +138,7 @@ fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = tmp.path().join("dagger.toml");
     let smoke = std::fs::read_to_string(SMOKE).unwrap();
-    std::fs::write(&cfg, format!("dagger = 1.0\ndagger_start = 2\n{smoke}")).unwrap();
+    std::fs::write(&cfg, format!("{smoke}\n[extensions]\ndagger = 1.0\ndagger_start = 2\n")).unwrap();
     let run = |config: &str, name: &str| {
         let out = tmp.path().join(name);
         train(&["--task", "flat", "--config", config, "--out", out.to_str().unwrap()]);
@@ -160,8 +160,10 @@ fn a_residual_dt_is_evaluated_in_its_own_action_space() {
     let tmp = tempfile::tempdir().unwrap();
     let smoke = std::fs::read_to_string(SMOKE).unwrap();
     let cfg = tmp.path().join("residual.toml");
-    let text =
-        format!("action_space = \"residual\"\n{}", smoke.replace("[dt]\n", "[dt]\ncondition_on_actions = false\n"));
+    let text = format!(
+        "{}\n[extensions]\naction_space = \"residual\"\n",
+        smoke.replace("[dt]\n", "[dt]\ncondition_on_actions = false\n")
+    );
     std::fs::write(&cfg, text).unwrap();
     let dir = tmp.path().join("run");
     let v = train(&["--task", "flat", "--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap()]);

@@ -253,7 +253,7 @@ impl Trainer {
         let mut mppi_cfg = self.config.mppi.clone();
         mppi_cfg.seed = episode_seed;
         let actor = match &self.normalizer {
-            Some(n) if self.config.dagger > 0.0 && k >= self.config.dagger_start => Some(
+            Some(n) if self.config.extensions.dagger > 0.0 && k >= self.config.extensions.dagger_start => Some(
                 Actor::new(
                     self.model.valid(),
                     n.clone(),
@@ -269,8 +269,8 @@ impl Trainer {
             mppi: Mppi::new(task.clone(), mppi_cfg)?,
             actor,
             coin: ChaCha8Rng::seed_from_u64(mix(episode_seed, k as u64, 3)),
-            dagger: self.config.dagger,
-            space: self.config.action_space,
+            dagger: self.config.extensions.dagger,
+            space: self.config.extensions.action_space,
             buffer: self.config.buffer,
             stop,
             obs: vec![0.0; task.obs_dim()],
@@ -369,7 +369,7 @@ impl Trainer {
             &seeds,
             self.target_return(),
             self.config.gamma,
-            self.config.action_space,
+            self.config.extensions.action_space,
             &plain,
             log,
         )

@@ -81,7 +81,7 @@ pub fn save_trainer(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
             "seed": trainer.seed,
             "target_return": trainer.target_return(),
             "gamma": trainer.config.gamma,
-            "action_space": trainer.config.action_space,
+            "action_space": trainer.config.extensions.action_space,
         }),
     };
     let model = dir.join("model.ckpt");

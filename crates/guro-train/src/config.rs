@@ -42,16 +42,8 @@ pub struct TrainConfig {
     pub keep_checkpoints: usize,
     /// Evaluation episodes of each evaluation written to the run's MCAP log.
     pub log_eval_episodes: usize,
-    /// DAgger-style rollouts (not in the paper; 0 = Algorithm 1 as written): the probability
-    /// that, at a control step of a rollout, the DT's own action is executed instead of
-    /// MPPI's. MPPI still plans at every state, and the buffer always stores MPPI's actions
-    /// and predictions as the labels, so the DT is taught on the states its own actions lead to.
-    pub dagger: f64,
-    /// First iteration whose rollouts use `dagger` (the DT needs some training first).
-    pub dagger_start: usize,
-    /// What the DT outputs: `full` actions (default; the paper) or a `residual` over the task's
-    /// feedforward stepping pattern, as MPPI plans (not in the paper; see [`ActionSpace`]).
-    pub action_space: ActionSpace,
+    /// What this implementation adds to the paper's Algorithm 1, each off by default.
+    pub extensions: Extensions,
     /// The replay buffer.
     pub buffer: BufferConfig,
     /// The Decision Transformer (state and action sizes come from the task).
@@ -78,14 +70,34 @@ impl Default for TrainConfig {
             checkpoint_every: 5,
             keep_checkpoints: 3,
             log_eval_episodes: 1,
-            dagger: 0.0,
-            dagger_start: 5,
-            action_space: ActionSpace::Full,
+            extensions: Extensions::default(),
             buffer: BufferConfig::default(),
             dt: DtConfig::default(),
             optim: OptimConfig::default(),
             mppi: MppiConfig::default(),
         }
+    }
+}
+
+/// Options beyond the paper's Algorithm 1, in one place; the defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Extensions {
+    /// What the DT outputs: `full` actions (default; the paper) or a `residual` over the task's
+    /// feedforward stepping pattern, as MPPI plans (see [`ActionSpace`]).
+    pub action_space: ActionSpace,
+    /// DAgger-style rollouts (0 = Algorithm 1 as written): the probability that, at a control
+    /// step of a rollout, the DT's own action is executed instead of MPPI's. MPPI still plans
+    /// at every state, and the buffer always stores MPPI's actions and predictions as the
+    /// labels, so the DT is taught on the states its own actions lead to.
+    pub dagger: f64,
+    /// First iteration whose rollouts use `dagger` (the DT needs some training first).
+    pub dagger_start: usize,
+}
+
+impl Default for Extensions {
+    fn default() -> Self {
+        Self { action_space: ActionSpace::Full, dagger: 0.0, dagger_start: 5 }
     }
 }
 
@@ -244,8 +256,9 @@ impl TrainConfig {
         pos("eval_target_scale", self.eval_target_scale)?;
         count("checkpoint_every", self.checkpoint_every)?;
         count("keep_checkpoints", self.keep_checkpoints)?;
-        key("dagger", self.dagger, check::within(self.dagger, 0.0, 1.0, "a probability in [0, 1]"))?;
-        count("dagger_start", self.dagger_start)?;
+        let x = &self.extensions;
+        key("extensions.dagger", x.dagger, check::within(x.dagger, 0.0, 1.0, "a probability in [0, 1]"))?;
+        count("extensions.dagger_start", x.dagger_start)?;
         count("buffer.capacity_steps", self.buffer.capacity_steps)?;
         count("buffer.prediction_every", self.buffer.prediction_every)?;
         if !self.buffer.store_episodes && !self.buffer.store_predictions {

@@ -40,6 +40,15 @@ impl DtBatch {
         (x * self.mask.clone()).sum().div_scalar(self.tokens.max(1) as f64)
     }
 
+    /// Eq. (`nll_regularized`), the regularised loss of Algorithm 1, line 14:
+    /// L(θ) = mean over the real tokens of −log π_θ(a_t | τ) + α (δ_H − H(π_θ(·|τ_t))), for the
+    /// policy `p` of this batch's windows with per-token entropies `h` [B, K].
+    fn regularised_loss(&self, p: &GaussianPolicy, h: Tensor<2>, alpha: f64, target_entropy: f64) -> Tensor<1> {
+        let per_token =
+            p.log_prob(self.window.actions.clone()).neg() + h.neg().add_scalar(target_entropy).mul_scalar(alpha);
+        self.masked_mean(per_token)
+    }
+
     /// Mean NLL of the dataset actions (no graph needed by callers that only report it).
     #[must_use]
     pub fn nll(&self, model: &DecisionTransformer) -> f64 {
@@ -59,9 +68,8 @@ impl PolicyObjective<DecisionTransformer> for DtBatch {
 
     fn loss(&self, model: &DecisionTransformer, alpha: f64, target_entropy: f64) -> Tensor<1> {
         let p = model.forward(&self.window);
-        let per_token = p.log_prob(self.window.actions.clone()).neg()
-            + p.entropy().neg().add_scalar(target_entropy).mul_scalar(alpha);
-        self.masked_mean(per_token)
+        let h = p.entropy();
+        self.regularised_loss(&p, h, alpha, target_entropy)
     }
 
     fn kl_from_reference(&self, model: &DecisionTransformer) -> f64 {
@@ -84,9 +92,7 @@ impl PolicyObjective<DecisionTransformer> for DtBatch {
         let h = p.entropy();
         let entropy = self.masked_mean(h.clone()).into_scalar::<f32>() as f64;
         let alpha = alpha_of(entropy);
-        let per_token =
-            p.log_prob(self.window.actions.clone()).neg() + h.neg().add_scalar(target_entropy).mul_scalar(alpha);
-        (entropy, alpha, self.masked_mean(per_token))
+        (entropy, alpha, self.regularised_loss(&p, h, alpha, target_entropy))
     }
 }
 

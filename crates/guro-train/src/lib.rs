@@ -40,7 +40,7 @@ mod task;
 pub use action_space::ActionSpace;
 pub use algorithm::{IterationRecord, Progress, Timers, Trainer, mix};
 pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
-pub use config::{BufferConfig, ConfigError, DtConfig, OptimConfig, TrainConfig};
+pub use config::{BufferConfig, ConfigError, DtConfig, Extensions, OptimConfig, TrainConfig};
 pub use error::{Result, TrainError};
 pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 pub use learner::{Algorithm, Report};
