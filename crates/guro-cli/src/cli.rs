@@ -153,11 +153,36 @@ pub enum BenchCommand {
     Sim(BenchSimArgs),
     /// MPPI plan latency and sample-rollout throughput.
     Mpc(Box<BenchMpcArgs>),
+    /// The teacher on the incline over a grid of slopes and frictions: where climbing stops.
+    InclineMap(BenchInclineArgs),
     /// Decision Transformer training-iteration and inference latency.
     Dt(BenchDtArgs),
     /// Convergence of the update rules (Riemannian and its options, Adam, SGD) on a synthetic
     /// imitation problem.
     Optim(BenchOptimArgs),
+}
+
+/// `guro bench incline-map`.
+#[derive(Debug, Args)]
+pub struct BenchInclineArgs {
+    /// Slopes (degrees, comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0, 5.0, 10.0, 15.0, 20.0], allow_hyphen_values = true)]
+    pub slopes: Vec<f64>,
+    /// Frictions of floor and feet (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.3, 0.35, 0.4, 0.5, 0.7, 1.0])]
+    pub frictions: Vec<f64>,
+    /// Seeds: one episode per seed in every cell (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [0, 1, 2])]
+    pub seeds: Vec<u64>,
+    /// Episode length in simulated seconds.
+    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds, allow_hyphen_values = true)]
+    pub seconds: f64,
+    /// Draw the success rates as a heat map into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub png: Option<PathBuf>,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `guro bench optim`.

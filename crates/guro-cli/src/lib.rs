@@ -39,6 +39,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => commands::eval::run(&a),
         Command::Bench(BenchCommand::Sim(a)) => commands::bench_sim::run(&a),
         Command::Bench(BenchCommand::Mpc(a)) => commands::bench_mpc::run(&a),
+        Command::Bench(BenchCommand::InclineMap(a)) => commands::bench_incline::run(&a),
         Command::Bench(BenchCommand::Dt(a)) => commands::bench_dt::run(&a),
         Command::Bench(BenchCommand::Optim(a)) => commands::bench_optim::run(&a),
     }

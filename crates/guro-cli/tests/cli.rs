@@ -27,7 +27,7 @@ fn tasks_lists_all_four() {
     let v = run_json(&["tasks", "--json"]);
     let names: Vec<_> =
         v["tasks"].as_array().unwrap().iter().map(|t| t["name"].as_str().unwrap().to_string()).collect();
-    assert_eq!(names, ["flat", "uneven", "stairs", "incline"]);
+    assert_eq!(names, ["flat", "uneven", "stairs", "incline", "incline-steep"]);
 }
 
 #[test]
@@ -266,4 +266,43 @@ fn bench_mpc_reports_latency_and_throughput() {
     for key in ["plan_ms_median", "plan_ms_p95", "rollout_steps_per_sec", "raw_steps_per_sec", "realtime_factor"] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key} in {v}");
     }
+}
+
+#[test]
+fn incline_map_reports_every_cell_and_draws_the_heat_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("map.png");
+    let v = run_json(&[
+        "bench",
+        "incline-map",
+        "--slopes",
+        "0,15",
+        "--frictions",
+        "0.5",
+        "--seeds",
+        "0",
+        "--seconds",
+        "0.1",
+        "--png",
+        png.to_str().unwrap(),
+        "--json",
+    ]);
+    let cells = v["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 2);
+    assert_eq!((cells[1]["slope_deg"].as_f64(), cells[1]["friction"].as_f64()), (Some(15.0), Some(0.5)));
+    assert!((cells[1]["friction_use"].as_f64().unwrap() - 15f64.to_radians().tan() / 0.5).abs() < 1e-12);
+    assert_eq!(cells[0]["episodes"], 1);
+    assert!(std::fs::metadata(&png).unwrap().len() > 0);
+    // a friction the task refuses is named
+    let err = stderr_of_failure(guro().args([
+        "bench",
+        "incline-map",
+        "--frictions",
+        "0",
+        "--seeds",
+        "0",
+        "--seconds",
+        "0.1",
+    ]));
+    assert!(err.contains("friction"), "{err}");
 }

@@ -107,7 +107,7 @@ fn check(name: &str, mut actual: Value) {
 
 #[test]
 fn mpc_on_every_task_is_unchanged() {
-    for task in ["flat", "uneven", "stairs", "incline"] {
+    for task in ["flat", "uneven", "stairs", "incline", "incline-steep"] {
         check(&format!("mpc-{task}"), guro(&["mpc", "--task", task, "--seed", "0", "--seconds", "3", "--json"]));
     }
 }
@@ -115,8 +115,9 @@ fn mpc_on_every_task_is_unchanged() {
 #[test]
 fn sim_with_every_policy_is_unchanged() {
     for policy in ["stand", "zero", "random", "force-crawl"] {
-        let v = guro(&["sim", "--task", "incline", "--policy", policy, "--seed", "2", "--seconds", "3", "--json"]);
-        check(&format!("sim-incline-{policy}"), v);
+        let v =
+            guro(&["sim", "--task", "incline-steep", "--policy", policy, "--seed", "2", "--seconds", "3", "--json"]);
+        check(&format!("sim-incline-steep-{policy}"), v);
     }
     for task in ["flat", "uneven", "stairs"] {
         let v = guro(&["sim", "--task", task, "--policy", "random", "--seed", "2", "--seconds", "2", "--json"]);
@@ -132,7 +133,7 @@ fn smoke_training_and_its_evaluation_are_unchanged() {
     let summary = guro(&[
         "train",
         "--task",
-        "incline",
+        "incline-steep",
         "--config",
         config.to_str().unwrap(),
         "--seed",
@@ -149,7 +150,7 @@ fn smoke_training_and_its_evaluation_are_unchanged() {
         "--checkpoint",
         ckpt.to_str().unwrap(),
         "--task",
-        "incline",
+        "incline-steep",
         "--episodes",
         "2",
         "--seconds",

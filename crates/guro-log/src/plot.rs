@@ -5,6 +5,7 @@ use std::sync::OnceLock;
 
 use crate::error::ContextError;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Fonts searched for the axis labels (DejaVu ships with Debian and most Linux systems).
 const FONTS: &[&str] = &[
@@ -94,6 +95,90 @@ pub fn line_chart(
                 .border_style(BLACK)
                 .label_font(("sans-serif", 14))
                 .draw()?;
+        }
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(|e| ContextError::msg(format!("cannot draw '{}': {e}", path.display())))
+}
+
+/// Draws a heat map into `path`: one cell per (column, row) of `values[row][column]` (NaN
+/// cells are left blank), coloured from red (`lo`) to green (`hi`) and labelled with
+/// `label(value)`; `columns` and `rows` name the cells along x and y (a single row or column
+/// leaves an empty band beside it).
+///
+/// # Errors
+/// Drawing or encoding errors, or `values` whose shape does not match the labels.
+#[allow(clippy::too_many_arguments)]
+pub fn heat_map(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    columns: &[String],
+    rows: &[String],
+    values: &[Vec<f64>],
+    (lo, hi): (f64, f64),
+    label: &dyn Fn(f64) -> String,
+) -> Result<(), ContextError> {
+    if values.len() != rows.len() || values.iter().any(|r| r.len() != columns.len()) {
+        crate::bail!(
+            "heat map '{}': {} × {} labels for values of another shape",
+            path.display(),
+            rows.len(),
+            columns.len()
+        );
+    }
+    let text = font();
+    let (nx, ny) = (columns.len(), rows.len());
+    let draw = || -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(path, ((160 + 110 * nx as u32).max(560), (120 + 60 * ny as u32).max(220)))
+            .into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut builder = ChartBuilder::on(&root);
+        builder.margin(12);
+        if text {
+            builder.caption(title, ("sans-serif", 20)).x_label_area_size(42).y_label_area_size(70);
+        }
+        let (cols, rws) = (nx as i32, ny as i32);
+        let mut chart = builder
+            .build_cartesian_2d((0..(cols - 1).max(1)).into_segmented(), (0..(rws - 1).max(1)).into_segmented())?;
+        let name = |labels: &[String], v: &SegmentValue<i32>| match v {
+            SegmentValue::CenterOf(i) => labels.get(*i as usize).cloned().unwrap_or_default(),
+            _ => String::new(),
+        };
+        let cx = |v: &SegmentValue<i32>| name(columns, v);
+        let cy = |v: &SegmentValue<i32>| name(rows, v);
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_mesh();
+        if text {
+            mesh.x_desc(x_label).y_desc(y_label).x_label_formatter(&cx).y_label_formatter(&cy);
+            mesh.label_style(("sans-serif", 14)).draw()?;
+        } else {
+            mesh.x_labels(0).y_labels(0).draw()?;
+        }
+        for (j, row) in values.iter().enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                if !v.is_finite() {
+                    continue;
+                }
+                let f = ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
+                let color = RGBColor((220.0 * (1.0 - f)) as u8 + 30, (190.0 * f) as u8 + 40, 60);
+                let (x, y) = (i as i32, j as i32);
+                let cell = [
+                    (SegmentValue::Exact(x), SegmentValue::Exact(y)),
+                    (SegmentValue::Exact(x + 1), SegmentValue::Exact(y + 1)),
+                ];
+                chart.draw_series(std::iter::once(Rectangle::new(cell, color.filled())))?;
+                if text {
+                    let style = ("sans-serif", 15).into_font().color(&WHITE).pos(Pos::new(HPos::Center, VPos::Center));
+                    chart.draw_series(std::iter::once(Text::new(
+                        label(v),
+                        (SegmentValue::CenterOf(x), SegmentValue::CenterOf(y)),
+                        style,
+                    )))?;
+                }
+            }
         }
         root.present()?;
         Ok(())

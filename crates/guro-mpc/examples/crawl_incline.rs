@@ -26,7 +26,7 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let (friction, speed, period, seconds, seed) =
         (arg(&a, 1, 0.3), arg(&a, 2, 0.1), arg(&a, 3, 2.5), arg(&a, 4, 10.0), arg(&a, 5, 0.0) as u64);
-    let mut cfg = LocomotionConfig::preset("incline", 0).expect("incline is a preset");
+    let mut cfg = LocomotionConfig::preset("incline-steep", 0).expect("incline-steep is a preset");
     cfg.terrain.friction = friction;
     cfg.episode_seconds = seconds;
     let robot = std::env::var_os("ROBOT")

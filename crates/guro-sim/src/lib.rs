@@ -9,7 +9,7 @@
 //!   height function.
 //! - [`Task`]: the interface every task implements (scene, reset, action → control, observation,
 //!   stage cost ℓ with reward −ℓ, termination, progress, success). [`LocomotionTask`] plays the
-//!   four built-in tasks ([`TASK_NAMES`]) from data ([`LocomotionConfig`]).
+//!   five built-in tasks ([`TASK_NAMES`]) from data ([`LocomotionConfig`]).
 //! - [`World`] / [`Worlds`]: one `MjData` per world over a shared `Arc<MjModel>`; batched,
 //!   parallel, auto-resetting, bitwise deterministic whatever the thread count.
 //! - [`run_episode`]: the one episode loop — a [`Controller`] acts, [`Observer`]s (logs,
@@ -23,7 +23,7 @@
 //! ```
 //! use guro_sim::{make_task, Task, Worlds};
 //!
-//! let task = make_task("incline", 0)?;          // 15° slope, friction 0.3
+//! let task = make_task("incline", 0)?;          // 15° slope, friction 0.5
 //! let mut worlds = Worlds::new(task.clone(), 2, 7);
 //! let stand = vec![0.0; 2 * task.act_dim()];    // action 0 holds the standing pose
 //! for _ in 0..50 {

@@ -47,10 +47,13 @@ fn every_task_builds_and_runs_two_seconds() {
         let task = make_task(name, 1).unwrap();
         let mut w = World::new(task.as_ref(), 1, 0);
         let mut obs = vec![0.0; task.obs_dim()];
+        // Holding the standing pose keeps the robot up for 2 s everywhere but on the grippy
+        // slope of `incline`, where the feet do not slide and it tips over after about 1 s.
+        let stands = name != "incline";
         for _ in 0..100 {
             let out = w.step(task.as_ref(), &STAND, &mut obs);
             assert!(out.reward.is_finite(), "{name}: reward {}", out.reward);
-            assert!(!out.done, "{name}: standing robot ended its episode at {}", w.data().time());
+            assert!(!out.done || !stands, "{name}: standing robot ended its episode at {}", w.data().time());
             assert!(obs.iter().all(|v| v.is_finite()), "{name}: non-finite observation");
         }
         let expected = if name == "flat" { 50 } else { 71 };
@@ -60,28 +63,60 @@ fn every_task_builds_and_runs_two_seconds() {
 
 #[test]
 fn incline_foot_contacts_use_the_configured_low_friction() {
-    let task = make_task("incline", 0).unwrap();
-    let mut w = World::new(task.as_ref(), 0, 0);
-    let mut obs = vec![0.0; task.obs_dim()];
-    // the initial settling slides the robot a little; after 2 s it stands on all four feet
-    for _ in 0..100 {
-        w.step(task.as_ref(), &STAND, &mut obs);
+    for (name, friction) in [("incline", 0.5), ("incline-steep", 0.3)] {
+        let task = make_task(name, 0).unwrap();
+        assert_eq!(task.config().terrain.slope_deg, 15.0, "{name}");
+        let mut w = World::new(task.as_ref(), 0, 0);
+        let mut obs = vec![0.0; task.obs_dim()];
+        // the initial settling slides the robot a little; after 0.5 s it stands on its feet
+        // (standing still, it tips over on μ 0.5 after about 1 s: see `every_task_…`)
+        for _ in 0..25 {
+            w.step(task.as_ref(), &STAND, &mut obs);
+        }
+        let feet = task.robot().foot_geoms;
+        let contacts: Vec<_> = w
+            .data()
+            .contact()
+            .iter()
+            .filter(|c| feet.contains(&(c.geom[0] as usize)) || feet.contains(&(c.geom[1] as usize)))
+            .map(|c| c.friction[0])
+            .collect();
+        assert!(contacts.len() >= 2, "{name}: expected the feet on the slope, got {} contacts", contacts.len());
+        for mu in contacts {
+            assert_eq!(mu, friction, "{name}");
+        }
+        // and the robot stands on the slope, not beside it
+        let h = task.height_over_terrain(w.data());
+        assert!(h > 0.3 && h < 0.5, "{name}: height over the slope {h}");
     }
-    let feet = task.robot().foot_geoms;
-    let contacts: Vec<_> = w
-        .data()
-        .contact()
-        .iter()
-        .filter(|c| feet.contains(&(c.geom[0] as usize)) || feet.contains(&(c.geom[1] as usize)))
-        .map(|c| c.friction[0])
-        .collect();
-    assert!(contacts.len() >= 4, "expected all four feet on the slope, got {} contacts", contacts.len());
-    for mu in contacts {
-        assert_eq!(mu, 0.3);
+}
+
+#[test]
+fn the_incline_presets_differ_only_in_friction_feedforward_and_slip_cost() {
+    use guro_sim::FeedforwardPattern;
+    let (mild, steep) =
+        (LocomotionConfig::preset("incline", 0).unwrap(), LocomotionConfig::preset("incline-steep", 0).unwrap());
+    assert_eq!((mild.terrain.friction, steep.terrain.friction), (0.5, 0.3));
+    assert_eq!(
+        (mild.feedforward.pattern, steep.feedforward.pattern),
+        (FeedforwardPattern::Trot, FeedforwardPattern::None)
+    );
+    assert_eq!((mild.cost.foot_slip, steep.cost.foot_slip), (0.0, 5.0));
+    // the grippier slope keeps the cost of every other task: no shaping left from μ 0.3
+    assert_eq!(mild.cost, LocomotionConfig::default().cost);
+    let same = LocomotionConfig {
+        name: mild.name.clone(),
+        description: mild.description.clone(),
+        terrain: mild.terrain.clone(),
+        cost: mild.cost,
+        feedforward: mild.feedforward,
+        ..steep
+    };
+    assert_eq!(same, mild);
+    // both validate, and a friction that cannot hold the slope still builds (it slides)
+    for c in [mild, steep] {
+        LocomotionTask::new(c, &RobotSource::Embedded).unwrap();
     }
-    // and the robot stands on the slope, not beside it
-    let h = task.height_over_terrain(w.data());
-    assert!(h > 0.3 && h < 0.5, "height over the slope {h}");
 }
 
 #[test]

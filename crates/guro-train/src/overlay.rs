@@ -41,7 +41,7 @@ fn merge(base: &mut toml::Value, over: toml::Value, path: &str) -> Result<(), Co
 /// let base = guro_sim::LocomotionConfig::preset("incline", 0).unwrap();
 /// let c = guro_train::overlay(&base, "[cost]\ngait = 100.0", "inline").unwrap();
 /// assert_eq!(c.cost.gait, 100.0);
-/// assert_eq!(c.terrain.friction, 0.3); // everything else stays the preset's
+/// assert_eq!(c.terrain.friction, 0.5); // everything else stays the preset's
 /// assert!(guro_train::overlay(&base, "[cost]\ngiat = 1.0", "inline").is_err());
 /// ```
 pub fn overlay<T: Serialize + DeserializeOwned>(defaults: &T, text: &str, source: &str) -> Result<T, ContextError> {

@@ -1,6 +1,7 @@
 //! One module per `guro` subcommand.
 
 pub mod bench_dt;
+pub mod bench_incline;
 pub mod bench_mpc;
 pub mod bench_optim;
 pub mod bench_sim;

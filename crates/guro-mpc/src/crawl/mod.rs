@@ -2,7 +2,7 @@
 //! μ 0.3 incline, where sampling joint targets (MPPI) only holds its ground.
 //!
 //! On a slope of angle s, a foot whose force is vertical has |F_t| / N = tan s, the least any
-//! foot can have. On the `incline` task that is 0.268, 89 % of μ = 0.3. What is left allows
+//! foot can have. On the `incline-steep` task that is 0.268, 89 % of μ = 0.3. What is left allows
 //! g(μ cos s − sin s) ≈ 0.3 m/s² of uphill acceleration, and only a little more sideways. The
 //! controller is built around that margin.
 //!
@@ -36,7 +36,7 @@
 //! use guro_mpc::crawl::{CrawlConfig, ForceCrawl};
 //! use guro_sim::{make_task, Task, World};
 //!
-//! let task = make_task("incline", 0)?;
+//! let task = make_task("incline-steep", 0)?;
 //! let mut crawl = ForceCrawl::new(task.clone(), CrawlConfig::default())?;
 //! let mut world = World::new(task.as_ref(), 0, 0);
 //! let mut action = vec![0.0; task.act_dim()];
@@ -442,7 +442,7 @@ mod tests {
     /// standing robot slides down it), acting through the same action space as MPPI.
     #[test]
     fn the_crawl_climbs_the_low_friction_incline() {
-        let task = make_task("incline", 0).unwrap();
+        let task = make_task("incline-steep", 0).unwrap();
         let mut crawl = ForceCrawl::new(task.clone(), CrawlConfig::default()).unwrap();
         let mut world = World::new(task.as_ref(), 0, 0);
         let start = task.progress(world.data());

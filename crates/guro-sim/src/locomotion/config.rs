@@ -7,7 +7,7 @@ use crate::terrain::{TerrainConfig, TerrainKind};
 use crate::{Result, SimError};
 
 /// The names of the built-in tasks.
-pub const TASK_NAMES: [&str; 4] = ["flat", "uneven", "stairs", "incline"];
+pub const TASK_NAMES: [&str; 5] = ["flat", "uneven", "stairs", "incline", "incline-steep"];
 
 /// Height-scan grid (in the trunk's yaw frame).
 /// Terrain samples along [`GaitConfig::clearance_lookahead`], evenly spaced: 2 cm apart at the
@@ -282,7 +282,8 @@ impl LocomotionConfig {
     /// # Example
     /// ```
     /// let c = guro_sim::LocomotionConfig::preset("incline", 0).unwrap();
-    /// assert_eq!(c.terrain.friction, 0.3);
+    /// assert_eq!((c.terrain.slope_deg, c.terrain.friction), (15.0, 0.5));
+    /// assert_eq!(guro_sim::LocomotionConfig::preset("incline-steep", 0).unwrap().terrain.friction, 0.3);
     /// assert!(guro_sim::LocomotionConfig::preset("moon", 0).is_err());
     /// ```
     pub fn preset(name: &str, seed: u64) -> Result<Self> {
@@ -315,15 +316,27 @@ impl LocomotionConfig {
             }
             "incline" => Self {
                 name: "incline".into(),
-                description: "plane pitched 15°, friction 0.3 (floor and feet), 0.4 m/s up-slope".into(),
+                description: "plane pitched 15°, friction 0.5 (floor and feet), 0.4 m/s up-slope".into(),
+                terrain: TerrainConfig { kind: TerrainKind::Incline, friction: 0.5, ..Default::default() },
+                command: Command { vx: 0.4, ..Default::default() },
+                success_distance: 2.0,
+                height_scan: true,
+                // the trot feedforward and the cost of every other task: tan 15° / 0.5 = 0.54 of
+                // the friction is needed to stand, which leaves room to step
+                ..base
+            },
+            "incline-steep" => Self {
+                name: "incline-steep".into(),
+                description: "plane pitched 15°, friction 0.3 (floor and feet), 0.4 m/s up-slope (hard reference)"
+                    .into(),
                 terrain: TerrainConfig { kind: TerrainKind::Incline, friction: 0.3, ..Default::default() },
                 command: Command { vx: 0.4, ..Default::default() },
                 success_distance: 2.0,
                 height_scan: true,
-                // On μ 0.3 every open-loop stepping pattern slides (the margin over tan 15° is
-                // 12 %); only a force-controlled crawl (guro_mpc::crawl) steps without sliding.
-                // So: no trot prior, and a stance-foot slip penalty that makes MPPI hold its
-                // ground instead of pushing its feet into a slide.
+                // 0.89 of the friction is needed to stand: every open-loop stepping pattern
+                // slides, and only the force-controlled crawl (guro_mpc::crawl) steps without
+                // sliding. So: no trot feedforward, and a stance-foot slip cost that makes MPPI
+                // hold its ground instead of pushing its feet into a slide.
                 cost: CostWeights { foot_slip: 5.0, ..base.cost },
                 feedforward: FeedforwardConfig { pattern: FeedforwardPattern::None, ..base.feedforward },
                 ..base

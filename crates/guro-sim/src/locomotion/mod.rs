@@ -1,6 +1,6 @@
-//! The AlienGo locomotion tasks of the paper: `flat`, `uneven`, `stairs`, `incline`.
+//! The AlienGo locomotion tasks: `flat`, `uneven`, `stairs`, `incline` and `incline-steep`.
 //!
-//! One struct, [`LocomotionTask`], plays all four: they differ only in data
+//! One struct, [`LocomotionTask`], plays all five: they differ only in data
 //! ([`LocomotionConfig`]: terrain, command, success distance, cost weights).
 //!
 //! # Observation layout (stable; `obs_dim` = 50, or 71 with the height scan)
@@ -568,7 +568,7 @@ impl Task for LocomotionTask {
 /// let task = guro_sim::make_task("uneven", 7).unwrap();
 /// assert_eq!(task.name(), "uneven");
 /// let err = guro_sim::make_task("moon", 0).unwrap_err();
-/// assert!(err.to_string().contains("flat, uneven, stairs, incline"));
+/// assert!(err.to_string().contains("flat, uneven, stairs, incline, incline-steep"));
 /// ```
 pub fn make_task(name: &str, seed: u64) -> Result<Arc<LocomotionTask>> {
     let config = LocomotionConfig::preset(name, seed)?;
