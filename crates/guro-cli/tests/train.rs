@@ -323,3 +323,29 @@ fn a_run_folder_of_another_version_names_it_when_it_cannot_be_resumed() {
     let err = failure(&["train", "--resume", dir.to_str().unwrap()]);
     assert!(err.contains("written by guro-rs 0.1.0") && err.contains("optim.clip"), "{err}");
 }
+
+#[test]
+fn training_does_not_depend_on_the_thread_count() {
+    // a DT big enough for burn's parallel kernels (the smoke DT is tiny)
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("cfg.toml");
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    let dt = "[dt]\ncontext = 10\nd_model = 64\nn_layer = 2\nn_head = 2\nd_ff = 128\n";
+    let a = smoke.find("[dt]").unwrap();
+    let b = smoke[a..].find("\n\n").map_or(smoke.len(), |i| a + i);
+    std::fs::write(&cfg, format!("{}{dt}{}", &smoke[..a], &smoke[b..]).replace("batch = 8", "batch = 32")).unwrap();
+    let run = |threads: &str| {
+        let out = tmp.path().join(format!("t{threads}"));
+        let o = guro()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["train", "--task", "flat", "--config", cfg.to_str().unwrap(), "--seed", "4"])
+            .args(["--out", out.to_str().unwrap(), "--json"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone();
+        (rows_without_timing(&out), last_json(&o)["final_eval"].clone())
+    };
+    assert_eq!(run("1"), run("2"));
+}
