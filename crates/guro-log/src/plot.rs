@@ -1,4 +1,5 @@
-//! PNG line charts (plotters), e.g. a run's learning curves.
+//! PNG charts (plotters): line charts (a run's learning curves) and heat maps. Each is drawn
+//! into a temporary sibling file and renamed onto its path, so a chart is complete or absent.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -64,8 +65,8 @@ pub fn line_chart(
     }
     let pad = ((y1 - y0) * 0.05).max(1e-3);
     let (y0, y1) = (y0 - pad, y1 + pad);
-    let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    let draw = |out: &Path| -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(out, (900, 560)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut builder = ChartBuilder::on(&root);
         builder.margin(12);
@@ -99,7 +100,7 @@ pub fn line_chart(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| ContextError::msg(format!("cannot draw '{}': {e}", path.display())))
+    write_png(path, draw)
 }
 
 /// Draws a heat map into `path`: one cell per (column, row) of `values[row][column]` (NaN
@@ -131,8 +132,8 @@ pub fn heat_map(
     }
     let text = font();
     let (nx, ny) = (columns.len(), rows.len());
-    let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(path, ((160 + 110 * nx as u32).max(560), (120 + 60 * ny as u32).max(220)))
+    let draw = |out: &Path| -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(out, ((160 + 110 * nx as u32).max(560), (120 + 60 * ny as u32).max(220)))
             .into_drawing_area();
         root.fill(&WHITE)?;
         let mut builder = ChartBuilder::on(&root);
@@ -183,5 +184,20 @@ pub fn heat_map(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| ContextError::msg(format!("cannot draw '{}': {e}", path.display())))
+    write_png(path, draw)
+}
+
+/// Runs `draw` on a temporary sibling of `path` (same `.png` extension, which plotters reads
+/// the format from) and renames it onto `path`; on failure the temporary file is removed.
+fn write_png(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<(), ContextError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
+    if let Err(e) = draw(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        crate::bail!("cannot draw '{}': {e}", path.display());
+    }
+    crate::commit_atomic(&tmp, path)
 }

@@ -20,7 +20,7 @@ use std::time::Instant;
 
 use crate::error::{Context, Result};
 use guro_log::bail;
-use guro_sim::{LocomotionTask, Task};
+use guro_sim::{LocomotionConfig, LocomotionTask, Task};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
@@ -104,8 +104,9 @@ pub struct TrainSummary {
     pub interrupted: bool,
 }
 
-/// Creates (or, for a resume, reads) the run folder and everything needed before any work.
-fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBuf)> {
+/// Creates (or, for a resume, reads) the run folder and everything needed before any work:
+/// the folder, the training and task configurations and `run.json`.
+fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, LocomotionConfig)> {
     if let Some(dir) = &opts.resume {
         let cfg_path = dir.join("config.toml");
         if !cfg_path.is_file() {
@@ -122,11 +123,11 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
         }
         cfg.validate().with_context(|| format!("in '{}'", cfg_path.display()))?;
         // the task must load too before anything is rewritten
-        let task_path = dir.join("task.toml");
-        crate::overlay::overlay_file(&guro_sim::LocomotionConfig::preset(&run.task, run.seed)?, &task_path)
-            .map_err(|e| written_by(dir, &run, e))?;
+        let task_cfg =
+            crate::overlay::overlay_file(&LocomotionConfig::preset(&run.task, run.seed)?, &dir.join("task.toml"))
+                .map_err(|e| written_by(dir, &run, e))?;
         write_atomic(&cfg_path, toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
-        return Ok((dir.clone(), cfg, run, task_path));
+        return Ok((dir.clone(), cfg, run, task_cfg));
     }
     let mut cfg = match &opts.config {
         Some(p) => crate::overlay::overlay_file(&TrainConfig::default(), p)?,
@@ -141,7 +142,7 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
     let source = opts.config.as_ref().map_or_else(|| "the defaults".to_string(), |p| format!("'{}'", p.display()));
     cfg.validate().with_context(|| format!("in {source}"))?;
     // The task must exist before a folder is made for it.
-    let mut task_cfg = guro_sim::LocomotionConfig::preset(&opts.task, opts.seed)?;
+    let mut task_cfg = LocomotionConfig::preset(&opts.task, opts.seed)?;
     if let Some(p) = &opts.task_config {
         task_cfg = crate::overlay::overlay_file(&task_cfg, p)?;
     }
@@ -160,11 +161,13 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, PathBu
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run folder '{}'", dir.display()))?;
     write_atomic(&dir.join("config.toml"), toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
-    let task_path = dir.join("task.toml");
-    write_atomic(&task_path, toml::to_string(&task_cfg).context("cannot serialise the task config")?.as_bytes())?;
+    write_atomic(
+        &dir.join("task.toml"),
+        toml::to_string(&task_cfg).context("cannot serialise the task config")?.as_bytes(),
+    )?;
     let run = RunFile { task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
     write_atomic(&dir.join("run.json"), &serde_json::to_vec_pretty(&run)?)?;
-    Ok((dir, cfg, run, task_path))
+    Ok((dir, cfg, run, task_cfg))
 }
 
 /// A run folder that this version cannot read: says which version wrote it when that differs.
@@ -183,11 +186,6 @@ fn written_by(dir: &Path, run: &RunFile, e: guro_log::ContextError) -> crate::Tr
         )
         .into()
     }
-}
-
-/// Builds the task of a run from its saved configuration.
-fn task_of(run: &RunFile, task_path: &Path, cfg: &TrainConfig) -> Result<Arc<LocomotionTask>> {
-    Ok(Arc::new(crate::build_task(&run.task, run.seed, cfg.episode_seconds, None, Some(task_path))?))
 }
 
 /// Copies the messages of an earlier log up to `until_ns` into `log` (on resume), so the run
@@ -211,8 +209,9 @@ fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
 /// # Errors
 /// Bad configuration, unwritable run folder (before any work), corrupt checkpoint, I/O.
 pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) -> Result<TrainSummary> {
-    let (dir, cfg, run, task_path) = prepare(opts)?;
-    let task = task_of(&run, &task_path, &cfg)?;
+    let (dir, cfg, run, mut task_cfg) = prepare(opts)?;
+    task_cfg.episode_seconds = cfg.episode_seconds;
+    let task = Arc::new(LocomotionTask::new(task_cfg, &crate::robot_source(None))?);
     let mut trainer = Trainer::new(cfg.clone(), task.clone(), run.seed);
     let meta = RunMeta {
         command: "train".into(),
@@ -226,9 +225,9 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
         keep_checkpoints: cfg.keep_checkpoints,
         log_eval_episodes: cfg.log_eval_episodes,
     };
-    let open_log = || RunLog::create(&dir.join("train.mcap"), task.as_ref(), &meta);
     let banner = format!("guro train: task {} seed {} optimizer {:?}", task.name(), run.seed, cfg.optimizer);
-    run_loop(&mut trainer, &dir, &settings, opts.resume.is_some(), &open_log, &banner, stop, monitor)
+    let resume = opts.resume.is_some();
+    run_loop(&mut trainer, &dir, &settings, resume, task.as_ref(), &meta, &banner, stop, monitor)
 }
 
 /// The schedule of a run: how long, how often to checkpoint, how much to log.
@@ -245,9 +244,9 @@ pub struct RunSettings {
     pub log_eval_episodes: usize,
 }
 
-/// Drives `algorithm` in the run folder `dir` until `settings.iterations`, `stop` or an error:
-/// each iteration's record goes to `metrics.csv` and to `/train/scalars` in the log that
-/// `open_log` creates (with the earlier log's messages carried over on a resume), checkpoints
+/// Drives `algorithm` on `task` in the run folder `dir` until `settings.iterations`, `stop` or
+/// an error: each iteration's record goes to `metrics.csv` and to `/train/scalars` in
+/// `train.mcap` (created with `meta`; the earlier log's messages carried over on a resume), checkpoints
 /// are committed on schedule, and the plots are drawn at the end. With `resume` the algorithm
 /// is first restored from the run's latest checkpoint. Every learner runs through this loop.
 ///
@@ -259,7 +258,8 @@ pub fn run_loop<A: Algorithm>(
     dir: &Path,
     settings: &RunSettings,
     resume: bool,
-    open_log: &dyn Fn() -> guro_log::Result<RunLog>,
+    task: &dyn Task,
+    meta: &RunMeta,
     banner: &str,
     stop: &AtomicBool,
     monitor: &mut dyn Monitor,
@@ -292,7 +292,7 @@ pub fn run_loop<A: Algorithm>(
         }
     }
     let log_path = dir.join("train.mcap");
-    let mut log = open_log()?;
+    let mut log = RunLog::create(&log_path, task, meta)?;
     if resume {
         carry_log(&log_path, &mut log, algorithm.progress().log_clock_ns)?;
     }
@@ -423,17 +423,10 @@ fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
             mppi_pts.push((e, v));
         }
     }
-    let draw = |name: &str, title: &str, x: &str, y: &str, series: &[(&str, Vec<(f64, f64)>)]| -> Result<()> {
-        let path = dir.join(name);
-        let tmp = dir.join(format!(".{name}.tmp.png"));
-        guro_log::plot::line_chart(&tmp, title, x, y, series)?;
-        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write '{}'", path.display()))?;
-        Ok(())
-    };
-    draw("loss.png", "Training loss", "iteration", "loss L", &[("", loss_pts)])?;
+    guro_log::plot::line_chart(&dir.join("loss.png"), "Training loss", "iteration", "loss L", &[("", loss_pts)])?;
     if !ret_pts.is_empty() {
-        draw(
-            "eval_return.png",
+        guro_log::plot::line_chart(
+            &dir.join("eval_return.png"),
             "Episode return vs environment steps",
             "environment (physics) steps",
             "episode return",

@@ -58,6 +58,12 @@ pub struct InclineMapReport {
 /// # Errors
 /// A slope or friction the task refuses, planner errors, an unwritable PNG path.
 pub fn run(args: &BenchInclineArgs) -> Result<()> {
+    if let Some(p) = &args.png {
+        // an unwritable path fails now, not after the episodes
+        let (tmp, file) = guro_log::open_atomic(p)?;
+        drop(file);
+        let _ = std::fs::remove_file(tmp);
+    }
     let (slopes, frictions, seeds) = (&args.slopes, &args.frictions, &args.seeds);
     let bar = ProgressBar::new((slopes.len() * frictions.len() * seeds.len()) as u64);
     bar.set_style(
@@ -131,7 +137,7 @@ pub fn run(args: &BenchInclineArgs) -> Result<()> {
     report::emit(human.trim_end(), &report, args.json)
 }
 
-/// The success rates as a heat map (frictions along x, slopes along y), written atomically.
+/// The success rates as a heat map (frictions along x, slopes along y).
 fn draw(path: &Path, args: &BenchInclineArgs, cells: &[Cell]) -> Result<()> {
     let columns: Vec<String> = args.frictions.iter().map(|f| format!("μ {f}")).collect();
     let rows: Vec<String> = args.slopes.iter().map(|s| format!("{s}°")).collect();
@@ -140,10 +146,8 @@ fn draw(path: &Path, args: &BenchInclineArgs, cells: &[Cell]) -> Result<()> {
         .map(|row| row.iter().map(|c| c.successes as f64 / c.episodes.max(1) as f64).collect())
         .collect();
     let n = args.seeds.len();
-    let (tmp, _) = guro_log::open_atomic(path)?;
-    let tmp_png = tmp.with_extension("png");
     guro_log::plot::heat_map(
-        &tmp_png,
+        path,
         &format!("MPPI successes on the incline ({} s, {n} seeds)", args.seconds),
         "friction of floor and feet",
         "slope",
@@ -153,7 +157,5 @@ fn draw(path: &Path, args: &BenchInclineArgs, cells: &[Cell]) -> Result<()> {
         (0.0, 1.0),
         &|v| format!("{:.0}/{n}", v * n as f64),
     )?;
-    let _ = std::fs::remove_file(&tmp);
-    guro_log::commit_atomic(&tmp_png, path)?;
     Ok(())
 }
