@@ -26,9 +26,10 @@ pub enum Command {
     Sim(SimArgs),
     /// Run MPPI alone on the real simulation and print the episode metrics and timing.
     Mpc(MpcArgs),
-    /// Train a Decision Transformer with MPPI guidance (Algorithm 1 of the paper).
+    /// Train a Decision Transformer with MPPI guidance (Algorithm 1 of the paper), or a
+    /// baseline (SAC, TRPO) on the same task.
     Train(TrainArgs),
-    /// Evaluate a trained Decision Transformer acting alone.
+    /// Evaluate a trained policy (any algorithm's checkpoint) acting alone.
     Eval(EvalArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
@@ -41,10 +42,14 @@ pub struct TrainArgs {
     /// Task to train on (see `guro tasks`); not needed with --resume.
     #[arg(long, required_unless_present = "resume")]
     pub task: Option<String>,
-    /// Update rule (overrides the config's `optimizer`).
+    /// The learner: GuRO (the paper's method) or a baseline.
+    #[arg(long, value_enum, default_value_t = AlgoArg::Guro)]
+    pub algo: AlgoArg,
+    /// GuRO's update rule (overrides the config's `optimizer`; --algo guro only).
     #[arg(long, value_enum)]
     pub optimizer: Option<guro_optim::OptimizerKind>,
-    /// TOML file overriding any field of the training configuration (see configs/default.toml).
+    /// TOML file overriding any field of the learner's configuration (configs/default.toml for
+    /// GuRO, configs/sac.toml, configs/trpo.toml).
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
     /// TOML file overriding any field of the task's configuration.
@@ -53,7 +58,7 @@ pub struct TrainArgs {
     /// Run folder (default: `runs/<task>-<optimizer>-seed<N>-<unix time>`).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Continue the run in DIR from its last checkpoint (its own config, task and seed).
+    /// Continue the run in DIR from its last checkpoint (its own learner, config, task and seed).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["task", "config", "task_config", "out", "optimizer"])]
     pub resume: Option<PathBuf>,
     /// Number of iterations (overrides the config; with --resume, extends the run).
@@ -67,10 +72,32 @@ pub struct TrainArgs {
     pub json: bool,
 }
 
+/// The learners of `guro train --algo`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AlgoArg {
+    /// GuRO: MPPI-guided Decision Transformer (Algorithm 1 of the paper).
+    Guro,
+    /// Soft Actor-Critic with automatic temperature (baseline).
+    Sac,
+    /// Trust Region Policy Optimization (baseline).
+    Trpo,
+}
+
+impl From<AlgoArg> for guro_train::Algo {
+    fn from(a: AlgoArg) -> Self {
+        match a {
+            AlgoArg::Guro => guro_train::Algo::Guro,
+            AlgoArg::Sac => guro_train::Algo::Sac,
+            AlgoArg::Trpo => guro_train::Algo::Trpo,
+        }
+    }
+}
+
 /// `guro eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A model checkpoint (`model.ckpt`, `best.ckpt`) or a checkpoint folder.
+    /// A policy checkpoint (`model.ckpt` of GuRO, `policy.ckpt` of SAC/TRPO, `best.ckpt`) or a
+    /// checkpoint folder.
     #[arg(long, value_name = "PATH")]
     pub checkpoint: PathBuf,
     /// Task to evaluate on (see `guro tasks`).
@@ -85,7 +112,8 @@ pub struct EvalArgs {
     /// Seed: episode i starts from world seed 2^40 + seed·10^6 + i (the held-out range).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Return-to-go target [default: the one stored in the checkpoint by training].
+    /// Return-to-go target of a Decision Transformer [default: the one stored in the
+    /// checkpoint by training].
     #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
     pub target_return: Option<f64>,
     /// TOML file overriding any field of the task's configuration.

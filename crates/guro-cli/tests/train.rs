@@ -27,12 +27,13 @@ fn failure(args: &[&str]) -> String {
 
 /// metrics.csv rows without the timing columns (wall_s, sim_s, plan_s, learn_s, eval_s).
 fn rows_without_timing(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("metrics.csv"))
-        .unwrap()
-        .lines()
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let timing = ["sim_s", "plan_s", "learn_s", "eval_s", "wall_s"];
+    text.lines()
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            [&f[..3], &f[8..]].concat().join(",")
+            f.iter().zip(&header).filter(|(_, h)| !timing.contains(h)).map(|(v, _)| *v).collect::<Vec<_>>().join(",")
         })
         .collect()
 }
@@ -322,6 +323,11 @@ fn a_run_folder_of_another_version_names_it_when_it_cannot_be_resumed() {
     std::fs::write(dir.join("config.toml"), cfg.replace("[optim]\n", "[optim]\nclip = 0.0\n")).unwrap();
     let err = failure(&["train", "--resume", dir.to_str().unwrap()]);
     assert!(err.contains("written by guro-rs 0.1.0") && err.contains("optim.clip"), "{err}");
+    // a folder of another version that does load is not continued either: its counters
+    // (e.g. env_steps, physics steps before 0.3.0) may mean something else
+    std::fs::write(dir.join("config.toml"), cfg).unwrap();
+    let err = failure(&["train", "--resume", dir.to_str().unwrap()]);
+    assert!(err.contains("written by guro-rs 0.1.0") && err.contains("only its own runs"), "{err}");
 }
 
 #[test]
@@ -348,4 +354,88 @@ fn training_does_not_depend_on_the_thread_count() {
         (rows_without_timing(&out), last_json(&o)["final_eval"].clone())
     };
     assert_eq!(run("1"), run("2"));
+}
+
+#[test]
+fn the_baselines_train_resume_exactly_and_their_checkpoints_evaluate() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (algo, task) in [("sac", "flat"), ("trpo", "incline")] {
+        let config = format!("{}/../../configs/smoke-{algo}.toml", env!("CARGO_MANIFEST_DIR"));
+        let straight = tmp.path().join(format!("{algo}-straight"));
+        let s = train(&[
+            "--algo",
+            algo,
+            "--task",
+            task,
+            "--config",
+            &config,
+            "--out",
+            straight.to_str().unwrap(),
+            "--seed",
+            "2",
+        ]);
+        assert_eq!(
+            (s["algo"].as_str(), s["iterations"].as_u64(), s["planner_steps"].as_u64()),
+            (Some(algo), Some(3), Some(0))
+        );
+        // every control step of the training worlds, and more physics steps than that
+        let header = std::fs::read_to_string(straight.join("metrics.csv")).unwrap();
+        assert!(header.starts_with("iteration,env_steps,sim_steps_total,"), "{header}");
+        assert!(header.lines().next().unwrap().contains(",losses/"), "namespaced loss columns: {header}");
+        assert!(s["sim_steps_total"].as_u64() > s["env_steps"].as_u64());
+        for f in ["config.toml", "run.json", "train.mcap", "loss.png", "eval_return.png", "checkpoints/best.ckpt"] {
+            assert!(straight.join(f).is_file(), "{algo}: no {f}");
+        }
+        assert!(std::fs::read_to_string(straight.join("run.json")).unwrap().contains(&format!("\"algo\": \"{algo}\"")));
+
+        // two iterations, then --resume to three: the same rows as the straight run
+        let resumed = tmp.path().join(format!("{algo}-resumed"));
+        train(&[
+            "--algo",
+            algo,
+            "--task",
+            task,
+            "--config",
+            &config,
+            "--out",
+            resumed.to_str().unwrap(),
+            "--seed",
+            "2",
+            "--iterations",
+            "2",
+        ]);
+        let r = train(&["--resume", resumed.to_str().unwrap(), "--iterations", "3"]);
+        assert_eq!(r["algo"].as_str(), Some(algo));
+        assert_eq!(rows_without_timing(&straight), rows_without_timing(&resumed), "{algo}");
+        assert_eq!(scalars_iterations(&resumed.join("train.mcap")), vec![1, 2, 3]);
+
+        // guro eval reads the policy file of either algorithm
+        let ckpt = s["checkpoint"].as_str().unwrap();
+        let out = guro()
+            .args(["eval", "--checkpoint", ckpt, "--task", task, "--seconds", "0.4", "--episodes", "2", "--json"])
+            .assert()
+            .success();
+        let e = last_json(&out.get_output().stdout);
+        assert_eq!((e["policy"].as_str(), e["episodes"].as_u64()), (Some(algo), Some(2)));
+        assert!(e["target_return"].is_null());
+    }
+    // GuRO's --optimizer does not apply to a baseline
+    let err = failure(&["train", "--algo", "sac", "--task", "flat", "--optimizer", "adam"]);
+    assert!(err.contains("--optimizer") && err.contains("sac"), "{err}");
+    // a bad baseline value names its key and the learner
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, "[run]\nworlds = 0\n").unwrap();
+    let err = failure(&[
+        "train",
+        "--algo",
+        "trpo",
+        "--task",
+        "flat",
+        "--config",
+        bad.to_str().unwrap(),
+        "--out",
+        tmp.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(err.contains("run.worlds") && err.contains("trpo"), "{err}");
+    assert!(!tmp.path().join("x").exists(), "no run folder for a bad configuration");
 }

@@ -1,6 +1,7 @@
 //! One world: an `MjData` over the task's shared model, plus the episode bookkeeping.
 
 use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
 
 use crate::Result;
 use crate::state;
@@ -19,14 +20,17 @@ pub struct StepOutcome {
     pub finished: Option<EpisodeMetrics>,
 }
 
-/// Everything needed to put a world back exactly as it was.
-#[derive(Debug, Clone, PartialEq)]
+/// Everything needed to put a world back exactly as it was. It serialises (serde) losslessly,
+/// the random generator as its seed, stream and word position, so a learner's checkpoint can
+/// hold its worlds mid-episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WorldSnapshot {
     /// `mjSTATE_INTEGRATION` state.
     pub state: Vec<f64>,
     /// Action of the previous control step.
     pub last_action: Vec<f64>,
     /// The world's random generator.
+    #[serde(with = "rng_state")]
     pub rng: SimRng,
     /// Control steps so far in the episode.
     pub step: usize,
@@ -233,5 +237,34 @@ impl World {
         self.start_progress = snap.start_progress;
         self.episodes = snap.episodes;
         Ok(())
+    }
+}
+
+/// [`SimRng`] as (seed, stream, word position): the generator's whole state.
+mod rng_state {
+    use rand::SeedableRng;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use crate::task::SimRng;
+
+    #[derive(Serialize, Deserialize)]
+    struct State {
+        seed: [u8; 32],
+        stream: u64,
+        /// As a string: JSON numbers cannot hold every u128.
+        word_pos: String,
+    }
+
+    pub fn serialize<S: Serializer>(rng: &SimRng, s: S) -> Result<S::Ok, S::Error> {
+        State { seed: rng.get_seed(), stream: rng.get_stream(), word_pos: rng.get_word_pos().to_string() }.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<SimRng, D::Error> {
+        let st = State::deserialize(d)?;
+        let pos: u128 = st.word_pos.parse().map_err(serde::de::Error::custom)?;
+        let mut rng = SimRng::from_seed(st.seed);
+        rng.set_stream(st.stream);
+        rng.set_word_pos(pos);
+        Ok(rng)
     }
 }

@@ -32,6 +32,7 @@ pub struct Worlds {
     truncated: Vec<bool>,
     finished: Vec<(usize, EpisodeMetrics)>,
     outcomes: Vec<StepOutcome>,
+    terminal_obs: Vec<f64>,
 }
 
 impl std::fmt::Debug for Worlds {
@@ -53,6 +54,7 @@ impl Worlds {
             truncated: vec![false; n],
             finished: Vec::new(),
             outcomes: vec![StepOutcome { reward: 0.0, done: false, truncated: false, finished: None }; n],
+            terminal_obs: vec![0.0; n * obs_dim],
             task,
             worlds,
         };
@@ -122,6 +124,14 @@ impl Worlds {
         &self.truncated
     }
 
+    /// The last observation of each episode that ended in the last step, `len() × obs_dim()`
+    /// row-major: row `i` is meaningful where `dones()[i]` (elsewhere it equals the current
+    /// observation). Learners bootstrap a truncated episode's value from it.
+    #[must_use]
+    pub fn terminal_observations(&self) -> &[f64] {
+        &self.terminal_obs
+    }
+
     /// (world index, metrics) of the episodes that ended in the last step.
     #[must_use]
     pub fn finished_episodes(&self) -> &[(usize, EpisodeMetrics)] {
@@ -165,10 +175,13 @@ impl Worlds {
             .par_chunks_mut(per)
             .zip(actions.par_chunks(per * act_dim))
             .zip(self.obs.par_chunks_mut(per * obs_dim))
+            .zip(self.terminal_obs.par_chunks_mut(per * obs_dim))
             .zip(self.outcomes.par_chunks_mut(per))
-            .for_each(|(((ws, a), o), outs)| {
-                for (((w, a), o), out) in ws.iter_mut().zip(a.chunks(act_dim)).zip(o.chunks_mut(obs_dim)).zip(outs) {
-                    *out = w.step(task, a, o);
+            .for_each(|((((ws, a), o), t), outs)| {
+                for ((((w, a), o), t), out) in
+                    ws.iter_mut().zip(a.chunks(act_dim)).zip(o.chunks_mut(obs_dim)).zip(t.chunks_mut(obs_dim)).zip(outs)
+                {
+                    *out = step_one(task, w, a, o, t);
                 }
             });
         self.collect();
@@ -183,14 +196,15 @@ impl Worlds {
         self.check(actions)?;
         let task = self.task.as_ref();
         let (act_dim, obs_dim) = (task.act_dim(), task.obs_dim());
-        for (((w, a), o), out) in self
+        for ((((w, a), o), t), out) in self
             .worlds
             .iter_mut()
             .zip(actions.chunks(act_dim))
             .zip(self.obs.chunks_mut(obs_dim))
+            .zip(self.terminal_obs.chunks_mut(obs_dim))
             .zip(self.outcomes.iter_mut())
         {
-            *out = w.step(task, a, o);
+            *out = step_one(task, w, a, o, t);
         }
         self.collect();
         Ok(())
@@ -236,4 +250,17 @@ impl Worlds {
         self.refresh_observations();
         Ok(())
     }
+}
+
+/// [`World::step`], keeping the last observation of an episode that ends before the reset.
+fn step_one(task: &dyn Task, w: &mut World, action: &[f64], obs: &mut [f64], terminal: &mut [f64]) -> StepOutcome {
+    let outcome = w.step_no_reset(task, action);
+    w.observe(task, terminal);
+    if outcome.done {
+        w.reset(task);
+        w.observe(task, obs);
+    } else {
+        obs.copy_from_slice(terminal);
+    }
+    outcome
 }

@@ -73,6 +73,58 @@ fn snapshot_restore_round_trip_is_bitwise() {
 }
 
 #[test]
+fn a_snapshot_through_json_resumes_bitwise_with_the_random_streams() {
+    // random actions on stairs make worlds fall, so the resets (which draw from each world's
+    // generator) happen after the restore
+    let task = make_task("stairs", 0).unwrap();
+    let acts = actions(3, 12, 300, 4);
+    let mut worlds = Worlds::new(task.clone(), 3, 8);
+    for a in &acts[..60] {
+        worlds.step(a).unwrap();
+    }
+    let json = serde_json::to_string(&worlds.snapshot()).unwrap();
+    let first = trace(&mut worlds, &acts[60..], true);
+    let snaps: Vec<guro_sim::WorldSnapshot> = serde_json::from_str(&json).unwrap();
+    let mut fresh = Worlds::new(task, 3, 99);
+    fresh.restore(&snaps).unwrap();
+    let second = trace(&mut fresh, &acts[60..], true);
+    assert_eq!(first, second);
+    assert!(fresh.world(0).episodes() > 0, "the test should cross a reset");
+}
+
+#[test]
+fn terminal_observations_are_the_last_of_each_ended_episode() {
+    let task = make_task("stairs", 0).unwrap();
+    let acts = actions(3, 12, 300, 4);
+    let mut worlds = Worlds::new(task.clone(), 3, 8);
+    let mut reference = Worlds::new(task.clone(), 3, 8);
+    let mut ended = 0;
+    let od = task.obs_dim();
+    for a in &acts {
+        // the reference world, stepped without a reset, shows what the last observation was
+        let before = reference.snapshot();
+        worlds.step(a).unwrap();
+        for i in 0..3 {
+            let t = &worlds.terminal_observations()[i * od..(i + 1) * od];
+            if worlds.dones()[i] {
+                ended += 1;
+                let mut w = guro_sim::World::new(task.as_ref(), 0, 0);
+                w.restore(&before[i]).unwrap();
+                w.step_no_reset(task.as_ref(), &a[i * 12..(i + 1) * 12]);
+                let mut last = vec![0.0; od];
+                w.observe(task.as_ref(), &mut last);
+                assert_eq!(t, last.as_slice());
+                assert_ne!(t, &worlds.observations()[i * od..(i + 1) * od]);
+            } else {
+                assert_eq!(t, &worlds.observations()[i * od..(i + 1) * od]);
+            }
+        }
+        reference.step(a).unwrap();
+    }
+    assert!(ended > 0, "random actions should end some episodes");
+}
+
+#[test]
 fn state_vector_restore_then_step_matches_bit_for_bit() {
     let task = make_task("flat", 0).unwrap();
     let mut data = guro_sim::new_data(task.model());

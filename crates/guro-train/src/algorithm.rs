@@ -64,10 +64,14 @@ pub struct Timers {
 pub struct Progress {
     /// Iterations completed.
     pub iteration: usize,
-    /// Real-simulation physics steps of the rollouts.
+    /// Control steps taken in the real simulation (the rollouts learnt from).
     pub env_steps: u64,
     /// Planning-model physics steps inside MPPI.
     pub planner_steps: u64,
+    /// Every physics step spent: the worlds learnt from, the planner's model rollouts and the
+    /// evaluation episodes.
+    #[serde(default)]
+    pub sim_steps_total: u64,
     /// Time split.
     pub timers: Timers,
     /// Best discounted return from the first step of any real MPPI episode so far (the
@@ -84,10 +88,13 @@ pub struct Progress {
 pub struct IterationRecord {
     /// Iteration (1-based).
     pub iteration: usize,
-    /// Cumulative real-simulation physics steps.
+    /// Cumulative control steps taken in the real simulation (the rollouts learnt from).
     pub env_steps: u64,
     /// Cumulative planning-model physics steps.
     pub planner_steps: u64,
+    /// Cumulative physics steps of every kind: the rollouts, the planner's model rollouts and
+    /// the evaluation episodes.
+    pub sim_steps_total: u64,
     /// Cumulative time split.
     #[serde(flatten)]
     pub timers: Timers,
@@ -128,6 +135,7 @@ struct Rollout {
     episode: Trajectory,
     predictions: Vec<Trajectory>,
     metrics: EpisodeMetrics,
+    /// Control steps.
     env_steps: u64,
     planner_steps: u64,
     sim_s: f64,
@@ -231,6 +239,8 @@ impl Trainer {
             let t_eval = Instant::now();
             let episodes = self.evaluate(log)?;
             self.progress.timers.eval_s += t_eval.elapsed().as_secs_f64();
+            let substeps = self.task.substeps() as u64;
+            self.progress.sim_steps_total += episodes.iter().map(|m| m.length as u64 * substeps).sum::<u64>();
             let s = EvalSummary::of(&episodes);
             self.progress.best_eval_return =
                 Some(self.progress.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
@@ -289,7 +299,7 @@ impl Trainer {
             episode: behaviour.episode,
             predictions: behaviour.predictions,
             metrics,
-            env_steps: (metrics.length * task.substeps()) as u64,
+            env_steps: metrics.length as u64,
             planner_steps: behaviour.planner_steps,
             sim_s: run.step_s,
             plan_s: run.act_s.iter().sum(),
@@ -311,6 +321,7 @@ impl Trainer {
         self.progress.best_mppi_return = Some(self.progress.best_mppi_return.map_or(rtg0, |b| b.max(rtg0)));
         self.progress.env_steps += r.env_steps;
         self.progress.planner_steps += r.planner_steps;
+        self.progress.sim_steps_total += r.env_steps * self.task.substeps() as u64 + r.planner_steps;
         self.progress.timers.sim_s += r.sim_s;
         self.progress.timers.plan_s += r.plan_s;
         mppi_episodes.push(r.metrics);
@@ -386,6 +397,7 @@ impl Trainer {
             iteration: self.progress.iteration,
             env_steps: self.progress.env_steps,
             planner_steps: self.progress.planner_steps,
+            sim_steps_total: self.progress.sim_steps_total,
             timers: self.progress.timers,
             loss: reports.iter().map(|r| r.loss_before).sum::<f64>() / n,
             nll: reports.iter().map(|r| r.loss_before - r.alpha * (target - r.entropy)).sum::<f64>() / n,
@@ -501,6 +513,10 @@ impl crate::Algorithm for Trainer {
 }
 
 impl crate::Report for IterationRecord {
+    const LOSS_COLUMN: &'static str = "loss";
+    const BEHAVIOUR_COLUMN: &'static str = "mppi_return";
+    const BEHAVIOUR_LABEL: &'static str = "MPPI behaviour episodes";
+
     fn template() -> Self {
         Self { eval: Some(EvalSummary::default()), ..Self::default() }
     }

@@ -335,17 +335,60 @@ mod tests {
     fn every_shipped_config_is_valid() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
         let mut seen = 0;
-        let entries = std::fs::read_dir(&dir).unwrap().chain(std::fs::read_dir(dir.join("experiments")).unwrap());
+        let entries = std::fs::read_dir(&dir)
+            .unwrap()
+            .chain(std::fs::read_dir(dir.join("experiments")).unwrap())
+            .chain(std::fs::read_dir(dir.join("baselines")).unwrap());
         for entry in entries {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                let c: TrainConfig = crate::overlay::overlay_file(&TrainConfig::default(), &path)
-                    .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
-                c.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                // configs/{,smoke-}{sac,trpo}.toml and configs/baselines/*: a baseline's (named
+                // in the file name); the others GuRO's
+                let name = path.file_stem().unwrap().to_string_lossy().to_string();
+                let folder = path.parent().unwrap().file_name().unwrap().to_string_lossy().to_string();
+                let name = match folder.as_str() {
+                    "configs" => name,
+                    "baselines" => name.replace("bench-", ""),
+                    _ => String::new(),
+                };
+                let check = |e: Result<(), ConfigError>| e.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                if name.ends_with("sac") {
+                    let d = crate::baselines::sac::SacConfig::default();
+                    check(
+                        crate::overlay::overlay_file(&d, &path)
+                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
+                            .validate(),
+                    );
+                } else if name.ends_with("trpo") {
+                    let d = crate::baselines::trpo::TrpoConfig::default();
+                    check(
+                        crate::overlay::overlay_file(&d, &path)
+                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
+                            .validate(),
+                    );
+                } else {
+                    let d = TrainConfig::default();
+                    check(
+                        crate::overlay::overlay_file(&d, &path)
+                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
+                            .validate(),
+                    );
+                }
                 seen += 1;
             }
         }
-        assert!(seen >= 7, "only {seen} configs in {}", dir.display());
+        assert!(seen >= 13, "only {seen} configs in {}", dir.display());
+    }
+
+    #[test]
+    fn shipped_baseline_tomls_are_exactly_their_defaults() {
+        use crate::baselines::{sac::SacConfig, trpo::TrpoConfig};
+        let sac = include_str!("../../../configs/sac.toml");
+        let c: SacConfig = crate::overlay::overlay(&SacConfig::default(), sac, "configs/sac.toml").unwrap();
+        assert_eq!(c, SacConfig::default());
+        let trpo = include_str!("../../../configs/trpo.toml");
+        let c: TrpoConfig = crate::overlay::overlay(&TrpoConfig::default(), trpo, "configs/trpo.toml").unwrap();
+        assert_eq!(c, TrpoConfig::default());
     }
 
     #[test]

@@ -89,7 +89,7 @@ pub fn evaluate(
     gamma: f64,
     action_space: ActionSpace,
     device: &Device,
-    mut log: Option<EvalLog<'_>>,
+    log: Option<EvalLog<'_>>,
 ) -> Result<Vec<EpisodeMetrics>> {
     let mut dt = DtController {
         actor: Actor::new(model.clone(), normalizer.clone(), config, target_return as f32, device)
@@ -98,29 +98,52 @@ pub fn evaluate(
         obs: vec![0.0; task.obs_dim()],
         reward: 0.0,
     };
-    let mut out = Vec::with_capacity(seeds.len());
-    for (i, &seed) in seeds.iter().enumerate() {
+    let describe = json!({ "controller": "dt", "target_return": target_return });
+    let note = format!("target return {target_return:.3}");
+    evaluate_controller(task, seeds, &mut dt, describe, &note, log, |dt| {
         dt.actor.reset(target_return as f32);
         dt.reward = 0.0;
+    })
+}
+
+/// Runs one episode of `task` per world seed in `seeds` under `controller` (calling `reset` on
+/// it before each), logging the first `log.episodes` of them with the `/episode` fields
+/// `describe` (plus the world seed and the log's extra fields) and `note` in the `/log` line.
+/// Every evaluation in guro-train — the DT's and the baselines' — runs through here, so they
+/// report the same per-episode metrics on the same seeds.
+///
+/// # Errors
+/// The controller's errors and log write errors.
+pub fn evaluate_controller<C: Controller>(
+    task: &dyn Task,
+    seeds: &[u64],
+    controller: &mut C,
+    describe: serde_json::Value,
+    note: &str,
+    mut log: Option<EvalLog<'_>>,
+    mut reset: impl FnMut(&mut C),
+) -> Result<Vec<EpisodeMetrics>> {
+    let mut out = Vec::with_capacity(seeds.len());
+    for (i, &seed) in seeds.iter().enumerate() {
+        reset(controller);
         let run = match log.as_mut().filter(|l| i < l.episodes) {
             Some(l) => {
                 l.log.set_time_offset(*l.clock_ns);
-                l.log.log(
-                    0,
-                    Level::Info,
-                    &format!("evaluation episode {i} (world seed {seed}), target return {target_return:.3}"),
-                )?;
-                let mut extra = json!({ "controller": "dt", "world_seed": seed, "target_return": target_return });
-                if let (serde_json::Value::Object(e), serde_json::Value::Object(x)) = (&mut extra, l.extra.clone()) {
-                    e.extend(x);
+                l.log.log(0, Level::Info, &format!("evaluation episode {i} (world seed {seed}), {note}"))?;
+                let mut extra = describe.clone();
+                if let serde_json::Value::Object(e) = &mut extra {
+                    e.insert("world_seed".into(), json!(seed));
+                    if let serde_json::Value::Object(x) = l.extra.clone() {
+                        e.extend(x);
+                    }
                 }
                 let mut observer = EpisodeLog::new(l.log, i as u64, extra);
-                let run = run_episode(task, seed, &mut dt, &mut [&mut observer])?;
+                let run = run_episode(task, seed, controller, &mut [&mut observer])?;
                 *l.clock_ns += observer.end_ns().unwrap_or(0) + 1_000_000_000;
                 l.log.set_time_offset(0);
                 run
             }
-            None => run_episode(task, seed, &mut dt, &mut [])?,
+            None => run_episode(task, seed, controller, &mut [])?,
         };
         out.push(run.metrics);
     }

@@ -49,6 +49,13 @@ pub trait Algorithm {
 /// What the run loop reads from an iteration's record. The record's serialised fields are the
 /// columns of `metrics.csv` (see [`guro_log::CsvTable`]).
 pub trait Report: Serialize {
+    /// The `metrics.csv` column drawn in `loss.png`.
+    const LOSS_COLUMN: &'static str;
+    /// The column of the behaviour episodes' mean return, drawn beside the evaluation's.
+    const BEHAVIOUR_COLUMN: &'static str;
+    /// What the behaviour episodes are, for the plot's legend.
+    const BEHAVIOUR_LABEL: &'static str;
+
     /// A record with every optional part present, so that its fields name every column.
     fn template() -> Self;
 

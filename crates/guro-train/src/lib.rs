@@ -30,6 +30,7 @@
 
 pub mod action_space;
 pub mod algorithm;
+pub mod baselines;
 pub mod buffer;
 pub mod checkpoint;
 pub mod config;
@@ -46,8 +47,8 @@ pub use algorithm::{IterationRecord, Progress, Timers, Trainer, mix};
 pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
 pub use config::{BufferConfig, ConfigError, DtConfig, Extensions, OptimConfig, TrainConfig};
 pub use error::{Result, TrainError};
-pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
+pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate, evaluate_controller};
 pub use learner::{Algorithm, Report};
 pub use overlay::{overlay, overlay_file};
-pub use run::{Monitor, RunSettings, TrainOptions, TrainSummary, run_loop, train};
+pub use run::{Algo, LearnerConfig, Monitor, RunSettings, TrainOptions, TrainSummary, run_loop, train};
 pub use task::{build_task, robot_source};

@@ -48,8 +48,121 @@ pub struct TrainOptions {
     pub resume: Option<PathBuf>,
     /// Override the number of iterations (e.g. to extend a resumed run).
     pub iterations: Option<usize>,
-    /// Override the update rule (ignored with `resume`).
+    /// Override GuRO's update rule (ignored with `resume`; only with [`Algo::Guro`]).
     pub optimizer: Option<guro_optim::OptimizerKind>,
+    /// The learner (ignored with `resume`: the run's own is used).
+    pub algo: Algo,
+}
+
+/// The learners `guro train` runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// GuRO: Algorithm 1 of the paper (MPPI-guided Decision Transformer).
+    #[default]
+    Guro,
+    /// Soft Actor-Critic ([`crate::baselines::sac`]).
+    Sac,
+    /// Trust Region Policy Optimization ([`crate::baselines::trpo`]).
+    Trpo,
+}
+
+impl Algo {
+    /// Every learner.
+    pub const ALL: [Algo; 3] = [Algo::Guro, Algo::Sac, Algo::Trpo];
+
+    /// Its name (`guro`, `sac`, `trpo`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Guro => "guro",
+            Algo::Sac => "sac",
+            Algo::Trpo => "trpo",
+        }
+    }
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What the run folder needs of a learner's configuration: validation, the schedule, and the
+/// episode length the task is built with.
+pub trait LearnerConfig: Serialize + serde::de::DeserializeOwned + Default + Clone {
+    /// Checks every value, naming the first bad key.
+    ///
+    /// # Errors
+    /// The first invalid value.
+    fn check(&self) -> Result<(), crate::ConfigError>;
+    /// The number of iterations, to override.
+    fn iterations_mut(&mut self) -> &mut usize;
+    /// The run loop's settings.
+    fn settings(&self) -> RunSettings;
+    /// Length of the training and evaluation episodes (simulated s).
+    fn episode_seconds(&self) -> f64;
+    /// What names the default run folder besides the task and seed (e.g. `riemannian`, `sac`).
+    fn label(&self) -> String;
+}
+
+impl LearnerConfig for TrainConfig {
+    fn check(&self) -> Result<(), crate::ConfigError> {
+        self.validate()
+    }
+    fn iterations_mut(&mut self) -> &mut usize {
+        &mut self.iterations
+    }
+    fn settings(&self) -> RunSettings {
+        RunSettings {
+            iterations: self.iterations,
+            checkpoint_every: self.checkpoint_every,
+            keep_checkpoints: self.keep_checkpoints,
+            log_eval_episodes: self.log_eval_episodes,
+        }
+    }
+    fn episode_seconds(&self) -> f64 {
+        self.episode_seconds
+    }
+    fn label(&self) -> String {
+        serde_json::to_value(self.optimizer).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+    }
+}
+
+impl LearnerConfig for crate::baselines::sac::SacConfig {
+    fn check(&self) -> Result<(), crate::ConfigError> {
+        self.validate()
+    }
+    fn iterations_mut(&mut self) -> &mut usize {
+        &mut self.run.iterations
+    }
+    fn settings(&self) -> RunSettings {
+        self.run.settings()
+    }
+    fn episode_seconds(&self) -> f64 {
+        self.run.episode_seconds
+    }
+    fn label(&self) -> String {
+        "sac".into()
+    }
+}
+
+impl LearnerConfig for crate::baselines::trpo::TrpoConfig {
+    fn check(&self) -> Result<(), crate::ConfigError> {
+        self.validate()
+    }
+    fn iterations_mut(&mut self) -> &mut usize {
+        &mut self.run.iterations
+    }
+    fn settings(&self) -> RunSettings {
+        self.run.settings()
+    }
+    fn episode_seconds(&self) -> f64 {
+        self.run.episode_seconds
+    }
+    fn label(&self) -> String {
+        "trpo".into()
+    }
 }
 
 /// What a caller sees of a run while it goes: e.g. the progress bar of `guro train`. Every
@@ -69,6 +182,9 @@ impl Monitor for () {}
 /// `run.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunFile {
+    /// The learner (runs written before baselines existed are GuRO's).
+    #[serde(default)]
+    pub algo: Algo,
     /// Task name.
     pub task: String,
     /// Seed.
@@ -86,42 +202,57 @@ pub struct TrainSummary {
     pub checkpoint: Option<String>,
     /// The best evaluation's model file.
     pub best_checkpoint: Option<String>,
+    /// The learner.
+    pub algo: Algo,
     /// Iterations completed.
     pub iterations: usize,
-    /// Real-simulation physics steps.
+    /// Control steps taken in the simulation learnt from.
     pub env_steps: u64,
-    /// Planning-model physics steps.
+    /// Planning-model physics steps (GuRO's MPPI; 0 for the baselines).
     pub planner_steps: u64,
+    /// Every physics step spent: the worlds learnt from, the planner's model rollouts and the
+    /// evaluation episodes.
+    pub sim_steps_total: u64,
     /// Total training wall time (s), resumed sessions included.
     pub wall_s: f64,
     /// Time split (s).
     pub timers: crate::Timers,
     /// The last evaluation.
     pub final_eval: Option<EvalSummary>,
-    /// Mean reward per step of the MPPI episodes of the last iteration.
-    pub mppi_mean_reward: Option<f64>,
+    /// Mean reward per step of the behaviour episodes of the last iteration (GuRO: MPPI's;
+    /// the baselines: their own exploring policy's).
+    pub behaviour_mean_reward: Option<f64>,
     /// Whether Ctrl-C stopped the run early.
     pub interrupted: bool,
 }
 
 /// Creates (or, for a resume, reads) the run folder and everything needed before any work:
 /// the folder, the training and task configurations and `run.json`.
-fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, LocomotionConfig)> {
+fn prepare<C: LearnerConfig>(
+    opts: &TrainOptions,
+    algo: Algo,
+    tweak: impl FnOnce(&mut C),
+) -> Result<(PathBuf, C, RunFile, LocomotionConfig)> {
     if let Some(dir) = &opts.resume {
         let cfg_path = dir.join("config.toml");
-        if !cfg_path.is_file() {
-            bail!("cannot resume '{}': it has no config.toml (is it a guro train run folder?)", dir.display());
-        }
-        let rp = dir.join("run.json");
-        let run: RunFile =
-            serde_json::from_slice(&std::fs::read(&rp).with_context(|| format!("cannot read '{}'", rp.display()))?)
-                .with_context(|| format!("'{}' is not a valid run file", rp.display()))?;
-        let mut cfg: TrainConfig =
-            crate::overlay::overlay_file(&TrainConfig::default(), &cfg_path).map_err(|e| written_by(dir, &run, e))?;
+        let run = read_run_file(dir)?;
+        let mut cfg: C =
+            crate::overlay::overlay_file(&C::default(), &cfg_path).map_err(|e| written_by(dir, &run, e))?;
         if let Some(n) = opts.iterations {
-            cfg.iterations = n;
+            *cfg.iterations_mut() = n;
         }
-        cfg.validate().with_context(|| format!("in '{}'", cfg_path.display()))?;
+        cfg.check().with_context(|| format!("in '{}'", cfg_path.display()))?;
+        let ours = env!("CARGO_PKG_VERSION");
+        if run.version != ours {
+            // the counters' meaning changes between versions (0.3.0: env_steps are control
+            // steps, no longer physics steps), so a run is continued by the version that began it
+            bail!(
+                "cannot resume '{}': it was written by guro-rs {}, and guro-rs {ours} continues only its own runs (start a new run, or resume with guro-rs {})",
+                dir.display(),
+                run.version,
+                run.version
+            );
+        }
         // the task must load too before anything is rewritten
         let task_cfg =
             crate::overlay::overlay_file(&LocomotionConfig::preset(&run.task, run.seed)?, &dir.join("task.toml"))
@@ -130,27 +261,23 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, Locomo
         return Ok((dir.clone(), cfg, run, task_cfg));
     }
     let mut cfg = match &opts.config {
-        Some(p) => crate::overlay::overlay_file(&TrainConfig::default(), p)?,
-        None => TrainConfig::default(),
+        Some(p) => crate::overlay::overlay_file(&C::default(), p)?,
+        None => C::default(),
     };
     if let Some(n) = opts.iterations {
-        cfg.iterations = n;
+        *cfg.iterations_mut() = n;
     }
-    if let Some(k) = opts.optimizer {
-        cfg.optimizer = k;
-    }
+    tweak(&mut cfg);
     let source = opts.config.as_ref().map_or_else(|| "the defaults".to_string(), |p| format!("'{}'", p.display()));
-    cfg.validate().with_context(|| format!("in {source}"))?;
+    cfg.check().with_context(|| format!("in {source} (the configuration of --algo {algo})"))?;
     // The task must exist before a folder is made for it.
     let mut task_cfg = LocomotionConfig::preset(&opts.task, opts.seed)?;
     if let Some(p) = &opts.task_config {
         task_cfg = crate::overlay::overlay_file(&task_cfg, p)?;
     }
     let dir = opts.out.clone().unwrap_or_else(|| {
-        let opt =
-            serde_json::to_value(cfg.optimizer).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
         let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-        PathBuf::from("runs").join(format!("{}-{opt}-seed{}-{now}", opts.task, opts.seed))
+        PathBuf::from("runs").join(format!("{}-{}-seed{}-{now}", opts.task, cfg.label(), opts.seed))
     });
     if dir.join("checkpoints").exists() {
         bail!(
@@ -165,9 +292,19 @@ fn prepare(opts: &TrainOptions) -> Result<(PathBuf, TrainConfig, RunFile, Locomo
         &dir.join("task.toml"),
         toml::to_string(&task_cfg).context("cannot serialise the task config")?.as_bytes(),
     )?;
-    let run = RunFile { task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
+    let run = RunFile { algo, task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
     write_atomic(&dir.join("run.json"), &serde_json::to_vec_pretty(&run)?)?;
     Ok((dir, cfg, run, task_cfg))
+}
+
+/// `run.json` of the run folder `dir` (to resume it).
+fn read_run_file(dir: &Path) -> Result<RunFile> {
+    if !dir.join("config.toml").is_file() {
+        bail!("cannot resume '{}': it has no config.toml (is it a guro train run folder?)", dir.display());
+    }
+    let rp = dir.join("run.json");
+    let bytes = std::fs::read(&rp).with_context(|| format!("cannot read '{}'", rp.display()))?;
+    Ok(serde_json::from_slice(&bytes).with_context(|| format!("'{}' is not a valid run file", rp.display()))?)
 }
 
 /// A run folder that this version cannot read: says which version wrote it when that differs.
@@ -203,31 +340,65 @@ fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
     Ok(())
 }
 
-/// Runs (or resumes) a GuRO training run. Raising `stop` (e.g. on Ctrl-C) ends it after the
-/// step in progress with a checkpoint; `monitor` is told of every iteration.
+/// Runs (or resumes) a training run of `opts.algo` (a resumed run keeps its own). Raising
+/// `stop` (e.g. on Ctrl-C) ends it after the step in progress with a checkpoint; `monitor` is
+/// told of every iteration.
 ///
 /// # Errors
 /// Bad configuration, unwritable run folder (before any work), corrupt checkpoint, I/O.
 pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) -> Result<TrainSummary> {
-    let (dir, cfg, run, mut task_cfg) = prepare(opts)?;
-    task_cfg.episode_seconds = cfg.episode_seconds;
-    let task = Arc::new(LocomotionTask::new(task_cfg, &crate::robot_source(None))?);
-    let mut trainer = Trainer::new(cfg.clone(), task.clone(), run.seed);
+    let algo = match &opts.resume {
+        Some(dir) => read_run_file(dir)?.algo,
+        None => opts.algo,
+    };
+    if algo != Algo::Guro && opts.optimizer.is_some() && opts.resume.is_none() {
+        bail!("--optimizer chooses GuRO's update rule; --algo {algo} has its own (see its configuration)");
+    }
+    match algo {
+        Algo::Guro => start(
+            opts,
+            algo,
+            Trainer::new,
+            |c: &mut TrainConfig| {
+                if let Some(k) = opts.optimizer {
+                    c.optimizer = k;
+                }
+            },
+            stop,
+            monitor,
+        ),
+        Algo::Sac => start(opts, algo, crate::baselines::sac::Sac::new, |_| {}, stop, monitor),
+        Algo::Trpo => start(opts, algo, crate::baselines::trpo::Trpo::new, |_| {}, stop, monitor),
+    }
+}
+
+/// Prepares the run folder for a learner with configuration `C`, builds it with `make` and
+/// drives it through [`run_loop`].
+fn start<C: LearnerConfig, A: Algorithm>(
+    opts: &TrainOptions,
+    algo: Algo,
+    make: impl FnOnce(C, Arc<dyn Task>, u64) -> A,
+    tweak: impl FnOnce(&mut C),
+    stop: &AtomicBool,
+    monitor: &mut dyn Monitor,
+) -> Result<TrainSummary> {
+    let (dir, cfg, run, mut task_cfg) = prepare::<C>(opts, algo, tweak)?;
+    task_cfg.episode_seconds = cfg.episode_seconds();
+    let locomotion = Arc::new(LocomotionTask::new(task_cfg, &crate::robot_source(None))?);
     let meta = RunMeta {
         command: "train".into(),
-        task: task.name().into(),
+        task: locomotion.name().into(),
         seed: run.seed,
-        config: json!({ "train": cfg, "task": task.config() }),
+        config: json!({ "algo": algo, "train": cfg, "task": locomotion.config() }),
     };
-    let settings = RunSettings {
-        iterations: cfg.iterations,
-        checkpoint_every: cfg.checkpoint_every,
-        keep_checkpoints: cfg.keep_checkpoints,
-        log_eval_episodes: cfg.log_eval_episodes,
-    };
-    let banner = format!("guro train: task {} seed {} optimizer {:?}", task.name(), run.seed, cfg.optimizer);
+    let task: Arc<dyn Task> = locomotion;
+    let settings = cfg.settings();
+    let banner = format!("guro train: {algo} ({}) on task {}, seed {}", cfg.label(), task.name(), run.seed);
+    let mut learner = make(cfg, task.clone(), run.seed);
     let resume = opts.resume.is_some();
-    run_loop(&mut trainer, &dir, &settings, resume, task.as_ref(), &meta, &banner, stop, monitor)
+    let mut summary = run_loop(&mut learner, &dir, &settings, resume, task.as_ref(), &meta, &banner, stop, monitor)?;
+    summary.algo = algo;
+    Ok(summary)
 }
 
 /// The schedule of a run: how long, how often to checkpoint, how much to log.
@@ -380,32 +551,34 @@ pub fn run_loop<A: Algorithm>(
     log.finish()?;
     if rows.is_empty() {
         // nothing to plot yet
-    } else if let Err(e) = draw_plots(dir, &csv_path) {
+    } else if let Err(e) = draw_plots::<A::Record>(dir, &csv_path) {
         tracing::warn!("no plots: {}", guro_log::error_chain(&e));
     }
     Ok(TrainSummary {
         run_dir: dir.display().to_string(),
         checkpoint: last_ckpt.map(|p| p.display().to_string()),
         best_checkpoint: best.map(|p| p.display().to_string()),
+        algo: Algo::default(),
         iterations: progress.iteration,
         env_steps: progress.env_steps,
         planner_steps: progress.planner_steps,
+        sim_steps_total: progress.sim_steps_total,
         wall_s: progress.timers.wall_s,
         timers: progress.timers,
         final_eval: last_eval,
-        mppi_mean_reward: last_behaviour,
+        behaviour_mean_reward: last_behaviour,
         interrupted,
     })
 }
 
 /// `eval_return.png` and `loss.png` from `metrics.csv`.
-fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
+fn draw_plots<R: Report>(dir: &Path, csv: &Path) -> Result<()> {
     let text = std::fs::read_to_string(csv).with_context(|| format!("cannot read '{}'", csv.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
     let (Some(it), Some(env), Some(loss), Some(ret), Some(mppi)) =
-        (col("iteration"), col("env_steps"), col("loss"), col("eval_mean_return"), col("mppi_return"))
+        (col("iteration"), col("env_steps"), col(R::LOSS_COLUMN), col("eval_mean_return"), col(R::BEHAVIOUR_COLUMN))
     else {
         bail!("'{}' lacks the expected columns", csv.display());
     };
@@ -423,14 +596,14 @@ fn draw_plots(dir: &Path, csv: &Path) -> Result<()> {
             mppi_pts.push((e, v));
         }
     }
-    guro_log::plot::line_chart(&dir.join("loss.png"), "Training loss", "iteration", "loss L", &[("", loss_pts)])?;
+    guro_log::plot::line_chart(&dir.join("loss.png"), "Training loss", "iteration", R::LOSS_COLUMN, &[("", loss_pts)])?;
     if !ret_pts.is_empty() {
         guro_log::plot::line_chart(
             &dir.join("eval_return.png"),
             "Episode return vs environment steps",
-            "environment (physics) steps",
+            "environment (control) steps",
             "episode return",
-            &[("DT alone (held-out seeds)", ret_pts), ("MPPI behaviour episodes", mppi_pts)],
+            &[("policy alone (held-out seeds)", ret_pts), (R::BEHAVIOUR_LABEL, mppi_pts)],
         )?;
     }
     Ok(())

@@ -1,4 +1,5 @@
-//! `guro eval`: a trained Decision Transformer acting alone.
+//! `guro eval`: a trained policy acting alone — GuRO's Decision Transformer (`model.ckpt`) or a
+//! baseline's MLP (`policy.ckpt`), recognised by the file's header.
 
 use anyhow::{Context, Result};
 use burn::tensor::Device;
@@ -9,6 +10,7 @@ use serde_json::json;
 use crate::cli::EvalArgs;
 use crate::report;
 use guro_log::{RunLog, RunMeta};
+use guro_train::baselines::policy::{evaluate_policy, is_policy_file, load_policy};
 use guro_train::{ActionSpace, EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate};
 
 /// What `guro eval --json` prints.
@@ -18,10 +20,12 @@ pub struct EvalReport {
     pub task: String,
     /// The model file.
     pub checkpoint: String,
+    /// What the checkpoint holds: `dt` (GuRO), `sac` or `trpo`.
+    pub policy: String,
     /// Seed.
     pub seed: u64,
-    /// Return-to-go target used.
-    pub target_return: f64,
+    /// Return-to-go target used (Decision Transformers only).
+    pub target_return: Option<f64>,
     /// Per-episode metrics.
     pub per_episode: Vec<EpisodeMetrics>,
     /// Aggregates.
@@ -37,28 +41,37 @@ pub struct EvalReport {
 /// Unknown task, unreadable or corrupt checkpoint (naming the file), a checkpoint whose sizes
 /// do not fit the task, unwritable log path (checked before running).
 pub fn run(args: &EvalArgs) -> Result<()> {
-    let path = if args.checkpoint.is_dir() { args.checkpoint.join("model.ckpt") } else { args.checkpoint.clone() };
+    let path = match &args.checkpoint {
+        d if d.is_dir() && d.join("policy.ckpt").is_file() => d.join("policy.ckpt"),
+        d if d.is_dir() => d.join("model.ckpt"),
+        p => p.clone(),
+    };
     let task = guro_train::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?;
     let device = Device::flex();
-    let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
-    if meta.config.state_dim != task.obs_dim() || meta.config.act_dim != task.act_dim() {
-        anyhow::bail!(
-            "'{}' was trained for observations of {} and actions of {}, but task '{}' has {} and {}",
-            path.display(),
-            meta.config.state_dim,
-            meta.config.act_dim,
-            task.name(),
-            task.obs_dim(),
-            task.act_dim()
-        );
-    }
-    let target = args
-        .target_return
-        .or_else(|| meta.extra.get("target_return").and_then(serde_json::Value::as_f64))
-        .unwrap_or(0.0);
-    let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
-    let action_space = ActionSpace::of_checkpoint(&meta)
-        .with_context(|| format!("'{}': bad action_space in the checkpoint metadata", path.display()))?;
+    let seeds: Vec<u64> = (0..args.episodes).map(|i| EVAL_SEED_BASE + args.seed * 1_000_000 + i).collect();
+    let (policy, target, evaluation): (String, Option<f64>, Box<Evaluation<'_>>) = if is_policy_file(&path) {
+        let (net, meta) = load_policy(&path, &device)?;
+        check_sizes(&path, (meta.config.obs_dim, meta.config.act_dim), &task)?;
+        let algo = meta.algo.clone();
+        let run = move |task: &dyn Task, seeds: &[u64], log: Option<EvalLog<'_>>| {
+            evaluate_policy(&net, &meta, task, seeds, &device, log)
+        };
+        (algo, None, Box::new(run))
+    } else {
+        let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
+        check_sizes(&path, (meta.config.state_dim, meta.config.act_dim), &task)?;
+        let target = args
+            .target_return
+            .or_else(|| meta.extra.get("target_return").and_then(serde_json::Value::as_f64))
+            .unwrap_or(0.0);
+        let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
+        let action_space = ActionSpace::of_checkpoint(&meta)
+            .with_context(|| format!("'{}': bad action_space in the checkpoint metadata", path.display()))?;
+        let run = move |task: &dyn Task, seeds: &[u64], log: Option<EvalLog<'_>>| {
+            evaluate(&model, &meta.config, &meta.normalizer, task, seeds, target, gamma, action_space, &device, log)
+        };
+        ("dt".to_string(), Some(target), Box::new(run))
+    };
     let mut log = match &args.log {
         Some(p) => Some(RunLog::create(
             p,
@@ -72,18 +85,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         )?),
         None => None,
     };
-    let seeds: Vec<u64> = (0..args.episodes).map(|i| EVAL_SEED_BASE + args.seed * 1_000_000 + i).collect();
     let mut clock = 0;
-    let episodes = evaluate(
-        &model,
-        &meta.config,
-        &meta.normalizer,
+    let episodes = evaluation(
         &task,
         &seeds,
-        target,
-        gamma,
-        action_space,
-        &device,
         log.as_mut().map(|l| EvalLog { log: l, episodes: usize::MAX, clock_ns: &mut clock, extra: json!({}) }),
     )
     .with_context(|| format!("evaluating '{}'", path.display()))?;
@@ -95,6 +100,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let report = EvalReport {
         task: task.name().into(),
         checkpoint: path.display().to_string(),
+        policy,
         seed: args.seed,
         target_return: target,
         per_episode: episodes,
@@ -102,9 +108,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         log: log_path,
     };
     let human = format!(
-        "eval | {} | {} | {} episodes\nmean return {:.2}  mean reward {:.4}  success {:.0}%  fell {:.0}%  progress {:.2} m{}",
+        "eval | {} | {} ({}) | {} episodes\nmean return {:.2}  mean reward {:.4}  success {:.0}%  fell {:.0}%  progress {:.2} m{}",
         report.task,
         report.checkpoint,
+        report.policy,
         summary.episodes,
         summary.mean_return,
         summary.mean_reward,
@@ -114,4 +121,22 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
     );
     report::emit(&human, &report, args.json)
+}
+
+/// An evaluation of a loaded policy: the task, the world seeds, the log.
+type Evaluation<'a> =
+    dyn FnOnce(&dyn Task, &[u64], Option<EvalLog<'_>>) -> guro_train::Result<Vec<EpisodeMetrics>> + 'a;
+
+/// A checkpoint whose observation and action sizes are not the task's is an error naming both.
+fn check_sizes(path: &std::path::Path, (obs, act): (usize, usize), task: &dyn Task) -> Result<()> {
+    if obs != task.obs_dim() || act != task.act_dim() {
+        anyhow::bail!(
+            "'{}' was trained for observations of {obs} and actions of {act}, but task '{}' has {} and {}",
+            path.display(),
+            task.name(),
+            task.obs_dim(),
+            task.act_dim()
+        );
+    }
+    Ok(())
 }

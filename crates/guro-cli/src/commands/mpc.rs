@@ -41,10 +41,12 @@ pub struct MpcReport {
     pub iterations: usize,
     /// Threads.
     pub threads: usize,
-    /// Real-simulation physics steps.
+    /// Control steps taken in the real simulation.
     pub env_steps: u64,
     /// Planning-model physics steps.
     pub planner_steps: u64,
+    /// Every physics step spent: the real simulation's and the planner's.
+    pub sim_steps_total: u64,
     /// Wall-clock time (s).
     pub wall_s: f64,
     /// The MCAP log, if written.
@@ -146,8 +148,9 @@ pub fn run(args: &MpcArgs) -> Result<()> {
         horizon: cfg.horizon,
         iterations: cfg.iterations,
         threads,
-        env_steps: (metrics.length * task.substeps()) as u64,
+        env_steps: metrics.length as u64,
         planner_steps,
+        sim_steps_total: (metrics.length * task.substeps()) as u64 + planner_steps,
         wall_s,
         log: log_path,
     };

@@ -1,4 +1,5 @@
-//! `guro train`: Algorithm 1 end to end (see `guro_train::algorithm`).
+//! `guro train`: Algorithm 1 end to end (see `guro_train::algorithm`), or a baseline
+//! (`guro_train::baselines`) through the same run folder.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,13 +36,16 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         resume: args.resume.clone(),
         iterations: args.iterations.map(|n| n as usize),
         optimizer: args.optimizer,
+        algo: args.algo.into(),
     };
     let mut bar = BarMonitor::new(!args.json || std::io::IsTerminal::is_terminal(&std::io::stderr()));
     let s = train(&opts, &stop, &mut bar)?;
     let human = format!(
-        "train | {} iterations | {} env steps, {} planner steps | {:.1} s (sim {:.1}, plan {:.1}, learn {:.1}, eval {:.1}){}\nrun folder: {}\ncheckpoint: {}{}",
+        "train {} | {} iterations | {} env steps | {} physics steps in all ({} in the planner) | {:.1} s (sim {:.1}, plan {:.1}, learn {:.1}, eval {:.1}){}\nrun folder: {}\ncheckpoint: {}{}",
+        s.algo,
         s.iterations,
         s.env_steps,
+        s.sim_steps_total,
         s.planner_steps,
         s.wall_s,
         s.timers.sim_s,
@@ -49,10 +53,10 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         s.timers.learn_s,
         s.timers.eval_s,
         s.final_eval.map_or(String::new(), |e| format!(
-            "\nfinal eval: return {:.2}, mean reward {:.4} (MPPI {:.4}), success {:.0}%, fell {:.0}%, progress {:.2} m",
+            "\nfinal eval: return {:.2}, mean reward {:.4} (behaviour {:.4}), success {:.0}%, fell {:.0}%, progress {:.2} m",
             e.mean_return,
             e.mean_reward,
-            s.mppi_mean_reward.unwrap_or(f64::NAN),
+            s.behaviour_mean_reward.unwrap_or(f64::NAN),
             100.0 * e.success_rate,
             100.0 * e.fell_rate,
             e.mean_progress_m

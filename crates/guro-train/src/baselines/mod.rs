@@ -1,0 +1,222 @@
+//! The baselines the paper compares GuRO against (its Table I), on the same tasks, the same
+//! backend and the same run loop ([`crate::run_loop`]):
+//!
+//! - [`sac`]: Soft Actor-Critic with automatic temperature (Haarnoja et al. 2018);
+//! - [`trpo`]: Trust Region Policy Optimization (Schulman et al. 2015).
+//!
+//! Each is one file, readable top to bottom next to its paper, implementing
+//! [`crate::Algorithm`]. Around them: their networks ([`nets`]), the parallel worlds as they
+//! see them ([`env`]), the off-policy [`replay`] buffer, flat parameter vectors ([`flat`]) and
+//! the acting policy on disk ([`policy`], what `guro eval` reads).
+//!
+//! Everything else is GuRO's: the task's observation, reward, termination and action space
+//! ([`crate::ActionSpace`]); the observation normalisation, fitted on the run's first data and
+//! then fixed; evaluation of the policy acting alone on the same held-out seeds; the run folder.
+
+pub mod env;
+pub mod flat;
+pub mod nets;
+pub mod policy;
+pub mod replay;
+pub mod sac;
+pub mod trpo;
+
+use std::path::Path;
+
+use burn::module::Module;
+use burn::optim::{ModuleOptimizer, OptimizerRecord};
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use serde::{Deserialize, Serialize};
+
+use crate::ActionSpace;
+use crate::config::ConfigError;
+use crate::error::{Context, Result};
+use crate::run::RunSettings;
+use guro_log::write_atomic;
+
+/// The schedule of a baseline's run (`[run]` in its TOML): length, parallel worlds,
+/// evaluation, checkpoints, and the action space its policy acts in.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSchedule {
+    /// Iterations (each collects the algorithm's `steps_per_iteration` transitions).
+    pub iterations: usize,
+    /// Length of training and evaluation episodes (simulated s; episodes also end on a fall).
+    pub episode_seconds: f64,
+    /// Worlds stepped in parallel.
+    pub worlds: usize,
+    /// Evaluate the policy acting alone every this many iterations (and after the last).
+    pub eval_every: usize,
+    /// Held-out evaluation episodes per evaluation (the same seeds as GuRO's).
+    pub eval_episodes: usize,
+    /// Write a resumable checkpoint every this many iterations.
+    pub checkpoint_every: usize,
+    /// Checkpoint folders kept (the newest), besides `best.ckpt`.
+    pub keep_checkpoints: usize,
+    /// Evaluation episodes of each evaluation written to the run's MCAP log.
+    pub log_eval_episodes: usize,
+    /// What the policy's output means: the action itself (`full`, default) or a correction
+    /// to the task's feedforward (`residual`), as for GuRO's DT.
+    pub action_space: ActionSpace,
+}
+
+impl Default for RunSchedule {
+    fn default() -> Self {
+        Self {
+            iterations: 100,
+            episode_seconds: 10.0,
+            worlds: 1,
+            eval_every: 10,
+            eval_episodes: 5,
+            checkpoint_every: 10,
+            keep_checkpoints: 3,
+            log_eval_episodes: 1,
+            action_space: ActionSpace::Full,
+        }
+    }
+}
+
+impl RunSchedule {
+    /// Checks every value, naming the first bad key (`run.…`).
+    ///
+    /// # Errors
+    /// The first invalid value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        use guro_sim::check;
+        let count = |k: &str, v: usize| {
+            check::count(v).map_err(|expected| ConfigError { key: format!("run.{k}"), value: v.to_string(), expected })
+        };
+        count("iterations", self.iterations)?;
+        check::positive(self.episode_seconds).map_err(|expected| ConfigError {
+            key: "run.episode_seconds".into(),
+            value: self.episode_seconds.to_string(),
+            expected,
+        })?;
+        count("worlds", self.worlds)?;
+        count("eval_every", self.eval_every)?;
+        count("eval_episodes", self.eval_episodes)?;
+        count("checkpoint_every", self.checkpoint_every)?;
+        count("keep_checkpoints", self.keep_checkpoints)
+    }
+
+    /// The run loop's settings.
+    #[must_use]
+    pub fn settings(&self) -> RunSettings {
+        RunSettings {
+            iterations: self.iterations,
+            checkpoint_every: self.checkpoint_every,
+            keep_checkpoints: self.keep_checkpoints,
+            log_eval_episodes: self.log_eval_episodes,
+        }
+    }
+}
+
+/// A positive, finite value, or an error naming `key`.
+pub(crate) fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
+    guro_sim::check::positive(v).map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+}
+
+/// A count ≥ 1, or an error naming `key`.
+pub(crate) fn count(key: &str, v: usize) -> Result<(), ConfigError> {
+    guro_sim::check::count(v).map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+}
+
+/// A value in (0, 1], or an error naming `key`.
+pub(crate) fn unit(key: &str, v: f64) -> Result<(), ConfigError> {
+    guro_sim::check::within(v, 0.0, 1.0, "a number in (0, 1]")
+        .and_then(|()| guro_sim::check::positive(v))
+        .map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+}
+
+/// Writes a module's weights (burn's record) to `path`, atomically.
+fn save_module<M: Module>(path: &Path, module: &M) -> Result<()> {
+    let bytes = module
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(|e| guro_log::ContextError::msg(format!("cannot serialise '{}': {e:?}", path.display())))?;
+    write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+/// Loads weights written by [`save_module`] into `module` (same shape).
+fn load_module<M: Module>(path: &Path, module: M) -> Result<M> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read '{}'", path.display()))?;
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
+        .map_err(|e| guro_log::ContextError::msg(format!("'{}' holds no valid weights: {e:?}", path.display())))?;
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| module.load_record(record))).map_err(|_| {
+        guro_log::ContextError::msg(format!("the weights in '{}' do not fit the run's configuration", path.display()))
+            .into()
+    })
+}
+
+/// Writes an optimiser's state to `path`, atomically.
+fn save_optimizer(path: &Path, optim: &ModuleOptimizer) -> Result<()> {
+    let bytes = optim
+        .to_record()
+        .into_bytes()
+        .map_err(|e| guro_log::ContextError::msg(format!("cannot serialise '{}': {e:?}", path.display())))?;
+    write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+/// Loads an optimiser state written by [`save_optimizer`] into `optim`.
+fn load_optimizer(path: &Path, optim: ModuleOptimizer) -> Result<ModuleOptimizer> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read '{}'", path.display()))?;
+    let record = OptimizerRecord::from_bytes(Bytes::from_bytes_vec(bytes)).map_err(|e| {
+        guro_log::ContextError::msg(format!("'{}' is not a valid optimiser state: {e:?}", path.display()))
+    })?;
+    Ok(optim.load_record(record))
+}
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+fn save_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    write_atomic(path, &serde_json::to_vec_pretty(value)?)?;
+    Ok(())
+}
+
+/// Reads JSON written by [`save_json`].
+fn load_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read '{}'", path.display()))?;
+    Ok(serde_json::from_slice(&bytes).with_context(|| format!("'{}' is not a valid learner state", path.display()))?)
+}
+
+/// What the behaviour episodes that ended during an iteration did (`charts/…` columns).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct EpisodeStats {
+    /// Episodes that ended.
+    #[serde(rename = "charts/episodes")]
+    pub episodes: usize,
+    /// Their mean undiscounted return (NaN without episodes).
+    #[serde(rename = "charts/episode_return")]
+    pub mean_return: f64,
+    /// Their mean reward per step (NaN without episodes).
+    #[serde(rename = "charts/episode_mean_reward")]
+    pub mean_reward: f64,
+    /// Their mean length (control steps).
+    #[serde(rename = "charts/episode_length")]
+    pub mean_length: f64,
+    /// The fraction that fell.
+    #[serde(rename = "charts/episode_fell")]
+    pub fell: f64,
+}
+
+impl EpisodeStats {
+    /// The statistics of `episodes`.
+    #[must_use]
+    pub fn of(episodes: &[guro_sim::EpisodeMetrics]) -> Self {
+        if episodes.is_empty() {
+            return Self { mean_return: f64::NAN, mean_reward: f64::NAN, mean_length: f64::NAN, ..Self::default() };
+        }
+        let n = episodes.len() as f64;
+        let steps: usize = episodes.iter().map(|m| m.length).sum();
+        Self {
+            episodes: episodes.len(),
+            mean_return: episodes.iter().map(|m| m.return_).sum::<f64>() / n,
+            mean_reward: episodes.iter().map(|m| m.return_).sum::<f64>() / steps.max(1) as f64,
+            mean_length: steps as f64 / n,
+            fell: episodes.iter().filter(|m| m.fell).count() as f64 / n,
+        }
+    }
+}
