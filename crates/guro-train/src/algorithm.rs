@@ -83,6 +83,18 @@ pub struct Progress {
     pub log_clock_ns: u64,
 }
 
+impl Progress {
+    /// Books an evaluation that took `seconds` of wall time: its physics steps (`substeps`
+    /// per control step), its time and the best evaluation return so far; returns its summary.
+    pub fn evaluated(&mut self, episodes: &[EpisodeMetrics], substeps: usize, seconds: f64) -> EvalSummary {
+        self.timers.eval_s += seconds;
+        self.sim_steps_total += episodes.iter().map(|m| (m.length * substeps) as u64).sum::<u64>();
+        let s = EvalSummary::of(episodes);
+        self.best_eval_return = Some(self.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
+        s
+    }
+}
+
 /// One row of `metrics.csv`: what iteration k did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct IterationRecord {
@@ -238,17 +250,10 @@ impl Trainer {
         let eval = if k.is_multiple_of(cfg.eval_every) || k == cfg.iterations {
             let t_eval = Instant::now();
             let episodes = self.evaluate(log)?;
-            self.progress.timers.eval_s += t_eval.elapsed().as_secs_f64();
-            let substeps = self.task.substeps() as u64;
-            self.progress.sim_steps_total += episodes.iter().map(|m| m.length as u64 * substeps).sum::<u64>();
-            let s = EvalSummary::of(&episodes);
-            self.progress.best_eval_return =
-                Some(self.progress.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
-            Some(s)
+            Some(self.progress.evaluated(&episodes, self.task.substeps(), t_eval.elapsed().as_secs_f64()))
         } else {
             None
         };
-
         self.progress.iteration = k;
         Ok(Some(self.record(&reports, &mppi_episodes, eval)))
     }

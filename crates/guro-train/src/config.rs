@@ -343,23 +343,24 @@ mod tests {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
                 // configs/{,smoke-}{sac,trpo}.toml and configs/baselines/*: a baseline's (named
-                // in the file name); the others GuRO's
+                // in the file name); the others GuRO's (configs/experiments/quick-trpo.toml is
+                // GuRO's, with a TRPO-style line-search start)
                 let name = path.file_stem().unwrap().to_string_lossy().to_string();
                 let folder = path.parent().unwrap().file_name().unwrap().to_string_lossy().to_string();
-                let name = match folder.as_str() {
-                    "configs" => name,
-                    "baselines" => name.replace("bench-", ""),
-                    _ => String::new(),
+                let (sac, trpo) = match folder.as_str() {
+                    "configs" => (name.ends_with("sac"), name.ends_with("trpo")),
+                    "baselines" => (name.contains("sac"), name.contains("trpo")),
+                    _ => (false, false),
                 };
                 let check = |e: Result<(), ConfigError>| e.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-                if name.ends_with("sac") {
+                if sac {
                     let d = crate::baselines::sac::SacConfig::default();
                     check(
                         crate::overlay::overlay_file(&d, &path)
                             .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
                             .validate(),
                     );
-                } else if name.ends_with("trpo") {
+                } else if trpo {
                     let d = crate::baselines::trpo::TrpoConfig::default();
                     check(
                         crate::overlay::overlay_file(&d, &path)
@@ -377,7 +378,7 @@ mod tests {
                 seen += 1;
             }
         }
-        assert!(seen >= 13, "only {seen} configs in {}", dir.display());
+        assert!(seen >= 14, "only {seen} configs in {}", dir.display());
     }
 
     #[test]

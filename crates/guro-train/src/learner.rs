@@ -1,6 +1,7 @@
 //! The seam between a learning algorithm and its run: [`Algorithm`] is what the run loop
-//! ([`crate::run::run_loop`]) drives — GuRO's [`Trainer`](crate::Trainer) now, the baselines
-//! next — and [`Report`] is what the loop reads from one iteration's record.
+//! ([`crate::run::run_loop`]) drives — GuRO's [`Trainer`](crate::Trainer) and the baselines
+//! ([`crate::baselines::sac::Sac`], [`crate::baselines::trpo::Trpo`]) — and [`Report`] is what
+//! the loop reads from one iteration's record.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -20,7 +21,9 @@ pub trait Algorithm {
 
     /// Runs the next iteration (`progress().iteration + 1`): collect, update and, when due,
     /// evaluate (logging evaluation episodes to `log`). Returns `None`, with nothing changed,
-    /// when `stop` was raised before the iteration finished.
+    /// when `stop` was raised before the iteration could finish (GuRO looks at it during its
+    /// rollouts; the baselines, whose iterations interleave collecting and learning, before
+    /// they start one, and the run loop after each).
     ///
     /// # Errors
     /// Whatever stops the iteration (planner, simulation or log errors).

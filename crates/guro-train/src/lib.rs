@@ -6,9 +6,10 @@
 //! alone on held-out seeds), the DT's [`ActionSpace`], the training configuration
 //! ([`TrainConfig`], TOML overrides through [`overlay`]) and the run folder ([`train`]).
 //!
-//! [`Algorithm`] is the seam every learner implements (GuRO's [`Trainer`] now, the baselines
-//! next); [`run_loop`] drives any of them through a run folder: `metrics.csv`, the MCAP log,
-//! checkpoints, plots, resume.
+//! [`Algorithm`] is the seam every learner implements: GuRO's [`Trainer`] and the paper's
+//! model-free [`baselines`], SAC and TRPO. [`run_loop`] drives any of them through a run
+//! folder (`metrics.csv`, the MCAP log, checkpoints, plots, resume); [`train`] picks one by
+//! [`Algo`].
 //!
 //! # Example
 //! A tiny run from Rust code (the `guro train` command does the same with a progress bar):

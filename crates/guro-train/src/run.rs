@@ -129,41 +129,31 @@ impl LearnerConfig for TrainConfig {
     }
 }
 
-impl LearnerConfig for crate::baselines::sac::SacConfig {
-    fn check(&self) -> Result<(), crate::ConfigError> {
-        self.validate()
-    }
-    fn iterations_mut(&mut self) -> &mut usize {
-        &mut self.run.iterations
-    }
-    fn settings(&self) -> RunSettings {
-        self.run.settings()
-    }
-    fn episode_seconds(&self) -> f64 {
-        self.run.episode_seconds
-    }
-    fn label(&self) -> String {
-        "sac".into()
-    }
+/// A baseline's configuration: its `[run]` schedule and its own validation.
+macro_rules! baseline_config {
+    ($config:ty, $label:literal) => {
+        impl LearnerConfig for $config {
+            fn check(&self) -> Result<(), crate::ConfigError> {
+                self.validate()
+            }
+            fn iterations_mut(&mut self) -> &mut usize {
+                &mut self.run.iterations
+            }
+            fn settings(&self) -> RunSettings {
+                self.run.settings()
+            }
+            fn episode_seconds(&self) -> f64 {
+                self.run.episode_seconds
+            }
+            fn label(&self) -> String {
+                $label.into()
+            }
+        }
+    };
 }
 
-impl LearnerConfig for crate::baselines::trpo::TrpoConfig {
-    fn check(&self) -> Result<(), crate::ConfigError> {
-        self.validate()
-    }
-    fn iterations_mut(&mut self) -> &mut usize {
-        &mut self.run.iterations
-    }
-    fn settings(&self) -> RunSettings {
-        self.run.settings()
-    }
-    fn episode_seconds(&self) -> f64 {
-        self.run.episode_seconds
-    }
-    fn label(&self) -> String {
-        "trpo".into()
-    }
-}
+baseline_config!(crate::baselines::sac::SacConfig, "sac");
+baseline_config!(crate::baselines::trpo::TrpoConfig, "trpo");
 
 /// What a caller sees of a run while it goes: e.g. the progress bar of `guro train`. Every
 /// method does nothing by default; `()` is the monitor that watches nothing.

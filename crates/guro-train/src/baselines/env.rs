@@ -22,6 +22,10 @@ pub struct EnvStep {
     pub reward: Vec<f32>,
     /// The episode ended in a failure state (no bootstrap from s_{t+1}).
     pub terminated: Vec<bool>,
+    /// Control steps the episode had left before its time limit when it ended in a failure
+    /// state (0 elsewhere): how long a fallen robot would have gone on paying (see
+    /// [`fall_value`]).
+    pub remaining: Vec<usize>,
     /// The episode ended, by failure or by the time limit (the world was reset).
     pub done: Vec<bool>,
     /// s_{t+1} (raw): the last observation of the episode where it ended, else the next one.
@@ -100,9 +104,16 @@ impl VecEnv {
             }
         }
         self.finished.extend(w.finished_episodes().iter().map(|(_, m)| *m));
+        let mut remaining = vec![0; w.len()];
+        for (i, m) in w.finished_episodes() {
+            if m.fell {
+                remaining[*i] = task.max_steps().saturating_sub(m.length);
+            }
+        }
         Ok(EnvStep {
             reward: w.rewards().iter().map(|&r| r as f32).collect(),
             terminated: w.dones().iter().zip(w.truncated()).map(|(&d, &t)| d && !t).collect(),
+            remaining,
             done: w.dones().to_vec(),
             next_obs,
         })
@@ -130,6 +141,47 @@ impl VecEnv {
     }
 }
 
+/// The value of the state a fall leads to, when a fall is *absorbing*: the robot stays down and
+/// pays the reward of the step that fell (`reward`, the task's fall cost included) in each of
+/// the `remaining` steps its episode had left, discounted by `gamma`:
+/// V = r (1 + γ + … + γ^{remaining − 1}).
+///
+/// This is the task's own cost read to the end of the episode — a failure state costs at least
+/// `cost.fall` in every step it lasts, as in the planner's rollouts — where the real episode
+/// stops at the fall only to save time. With the reference implementations' V = 0 instead, a
+/// learner that maximises the return of these negative rewards learns to fall as early as it
+/// can (BENCHMARKS.md, "Baselines").
+///
+/// # Example
+/// ```
+/// use guro_train::baselines::env::fall_value;
+/// assert_eq!(fall_value(-2.0, 0, 0.5), 0.0);
+/// assert_eq!(fall_value(-2.0, 3, 0.5), -2.0 * (1.0 + 0.5 + 0.25));
+/// ```
+#[must_use]
+pub fn fall_value(reward: f32, remaining: usize, gamma: f64) -> f32 {
+    if remaining == 0 {
+        return 0.0;
+    }
+    let sum = if gamma == 1.0 { remaining as f64 } else { (1.0 - gamma.powi(remaining as i32)) / (1.0 - gamma) };
+    (f64::from(reward) * sum) as f32
+}
+
+impl EnvStep {
+    /// The rewards a learner learns from: the task's, where a fall ended an episode plus γ
+    /// times the value of the absorbing state after it ([`fall_value`]) when `absorbing`. A
+    /// learner then bootstraps a terminated transition from 0 as usual, and its target is
+    /// r + γ V_fall.
+    #[must_use]
+    pub fn learning_rewards(&self, gamma: f64, absorbing: bool) -> Vec<f32> {
+        self.reward
+            .iter()
+            .zip(&self.remaining)
+            .map(|(&r, &rem)| if absorbing { r + (gamma * f64::from(fall_value(r, rem, gamma))) as f32 } else { r })
+            .collect()
+    }
+}
+
 /// A generator for draw `index` of purpose `stream` in a run of seed `seed`: every random
 /// draw of a baseline comes from one of these, so a run is reproducible, resumable exactly and
 /// independent of the thread count.
@@ -142,9 +194,28 @@ pub fn rng(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
 #[must_use]
 pub fn normalized(normalizer: &ObsNormalizer, obs: &[f32]) -> Vec<f32> {
     let mut o = obs.to_vec();
-    let d = normalizer.mean.len();
-    for row in o.chunks_mut(d) {
-        normalizer.apply(row);
-    }
+    normalizer.apply(&mut o);
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_fall_carries_the_value_of_staying_down_and_only_when_falls_are_absorbing() {
+        let step = EnvStep {
+            reward: vec![-1.0, -60.0, -2.0],
+            terminated: vec![false, true, false],
+            remaining: vec![0, 10, 0],
+            done: vec![false, true, true],
+            next_obs: vec![0.0; 3],
+        };
+        let r = step.learning_rewards(0.9, true);
+        assert_eq!(r[0], -1.0);
+        assert_eq!(r[2], -2.0, "a truncation is bootstrapped from V(s'), not charged");
+        let expected = -60.0 + 0.9 * -60.0 * (1.0 - 0.9f64.powi(10)) / 0.1;
+        assert!((f64::from(r[1]) - expected).abs() < 1e-3, "{} vs {expected}", r[1]);
+        assert_eq!(step.learning_rewards(0.9, false), step.reward);
+    }
 }

@@ -59,6 +59,10 @@ pub struct RunSchedule {
     /// What the policy's output means: the action itself (`full`, default) or a correction
     /// to the task's feedforward (`residual`), as for GuRO's DT.
     pub action_space: ActionSpace,
+    /// A fall is absorbing (default): the value after it is the fall step's reward paid for
+    /// the rest of the episode ([`env::fall_value`]). `false`: the reference implementations'
+    /// value 0, under which these negative rewards teach a learner to fall early.
+    pub absorbing_falls: bool,
 }
 
 impl Default for RunSchedule {
@@ -73,6 +77,7 @@ impl Default for RunSchedule {
             keep_checkpoints: 3,
             log_eval_episodes: 1,
             action_space: ActionSpace::Full,
+            absorbing_falls: true,
         }
     }
 }

@@ -5,7 +5,8 @@
 //! for every vector step (one transition per world):             Sac::iteration
 //!     a ~ U(−1, 1) before learning_starts, else a = tanh(u), u ~ N(μ_φ(s), σ_φ(s))
 //!     step the worlds; 𝒟 ← 𝒟 ∪ {(s, a, r, s', terminated)}       (s' = the last observation
-//!                                                                 of an ended episode)
+//!                                                                 of an ended episode; a
+//!                                                                 fall's r carries γ V_fall)
 //!     after learning_starts, once per transition:               Sac::update
 //!         y = r + γ (1 − d) (min_j Q_θ'j(s', a') − α log π(a'|s')),  a' ~ π(·|s')
 //!         θ_j ← Adam on (Q_θj(s, a) − y)²                          critic_update
@@ -330,12 +331,13 @@ impl Sac {
                 values(a)
             };
             let out = self.env.step(&actions)?;
+            let reward = out.learning_rewards(c.gamma, c.run.absorbing_falls);
             for i in 0..n {
                 let row = |v: &[f32], d: usize| v[i * d..(i + 1) * d].to_vec();
                 self.buffer.push(
                     &row(&obs, od),
                     &row(&actions, ad),
-                    out.reward[i],
+                    reward[i],
                     &row(&out.next_obs, od),
                     out.terminated[i],
                 );
@@ -360,13 +362,8 @@ impl Sac {
 
         let eval = if k.is_multiple_of(c.run.eval_every) || k == c.run.iterations {
             let t_eval = Instant::now();
-            let e = self.evaluate(log)?;
-            self.progress.timers.eval_s += t_eval.elapsed().as_secs_f64();
-            let s = EvalSummary::of(&e);
-            self.progress.sim_steps_total += e.iter().map(|m| (m.length * self.task.substeps()) as u64).sum::<u64>();
-            self.progress.best_eval_return =
-                Some(self.progress.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
-            Some(s)
+            let episodes = self.evaluate(log)?;
+            Some(self.progress.evaluated(&episodes, self.task.substeps(), t_eval.elapsed().as_secs_f64()))
         } else {
             None
         };

@@ -4,6 +4,7 @@
 //! for every iteration k:                                        Trpo::iteration
 //!     roll out n_steps transitions over the worlds with a ~ N(μ_φ(s), σ_φ)    rollout
 //!     Â_t by GAE(γ, λ) with V_ψ, bootstrapping truncated episodes   advantages
+//!         (and falls from the value of staying fallen, env::fall_value)
 //!     normalise Â
 //!     L(φ) = mean[Â · π_φ(a|s) / π_φk(a|s)],  g = ∇L(φk)
 //!     x = F⁻¹ g by conjugate gradient, F = ∇² KL at φk         conjugate_gradient
@@ -286,13 +287,8 @@ impl Trpo {
 
         let eval = if k.is_multiple_of(c.run.eval_every) || k == c.run.iterations {
             let t_eval = Instant::now();
-            let e = self.evaluate(log)?;
-            self.progress.timers.eval_s += t_eval.elapsed().as_secs_f64();
-            self.progress.sim_steps_total += e.iter().map(|m| (m.length * self.task.substeps()) as u64).sum::<u64>();
-            let s = EvalSummary::of(&e);
-            self.progress.best_eval_return =
-                Some(self.progress.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
-            Some(s)
+            let episodes = self.evaluate(log)?;
+            Some(self.progress.evaluated(&episodes, self.task.substeps(), t_eval.elapsed().as_secs_f64()))
         } else {
             None
         };
@@ -342,7 +338,7 @@ impl Trpo {
             let out = self.env.step(&actions)?;
             r.obs.extend(obs);
             r.actions.extend(actions);
-            r.rewards.extend(out.reward);
+            r.rewards.extend(out.learning_rewards(self.config.gamma, self.config.run.absorbing_falls));
             r.terminated.extend(out.terminated);
             r.done.extend(out.done);
             r.next_obs.extend(out.next_obs);
@@ -354,7 +350,8 @@ impl Trpo {
     }
 
     /// GAE(γ, λ) advantages and returns Â + V; a truncated episode bootstraps from V of its
-    /// last observation, a terminated one from 0. Also the explained variance of the returns.
+    /// last observation, a terminated one from 0 (its reward carries the value after a fall,
+    /// see [`super::env::fall_value`]). Also the explained variance of the returns.
     fn advantages(&self, r: &Rollout, obs: &[f32], normalizer: &ObsNormalizer) -> (Vec<f32>, Vec<f32>, f64) {
         let c = &self.config;
         let n = c.run.worlds;
