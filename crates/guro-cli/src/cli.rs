@@ -122,6 +122,10 @@ pub struct EvalArgs {
     /// Write an MCAP log of all episodes.
     #[arg(long, value_name = "FILE.mcap")]
     pub log: Option<PathBuf>,
+    /// Skip the reference policies (the action space's zero output and the MPPI teacher,
+    /// run on the same episodes for the learning fraction); MPPI takes about 2.5× real time.
+    #[arg(long)]
+    pub no_references: bool,
     /// Print a JSON object as the last line of stdout.
     #[arg(long)]
     pub json: bool,

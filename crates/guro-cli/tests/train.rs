@@ -439,3 +439,42 @@ fn the_baselines_train_resume_exactly_and_their_checkpoints_evaluate() {
     assert!(err.contains("run.worlds") && err.contains("trpo"), "{err}");
     assert!(!tmp.path().join("x").exists(), "no run folder for a bad configuration");
 }
+
+#[test]
+fn eval_reads_the_policy_against_its_references_on_exactly_its_episodes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let v = train(&["--task", "flat", "--config", SMOKE, "--out", dir.to_str().unwrap()]);
+    let ckpt = v["checkpoint"].as_str().unwrap();
+    let args = ["eval", "--checkpoint", ckpt, "--task", "flat", "--episodes", "2", "--seconds", "0.2", "--seed", "3"];
+    let e = last_json(&guro().args(args).arg("--json").assert().success().get_output().stdout.clone());
+    let r = &e["references"];
+    assert_eq!((r["free"]["episodes"].as_u64(), r["teacher"]["episodes"].as_u64()), (Some(2), Some(2)));
+    // the same world seeds as the DT's episodes: the standing pose (the full action space's
+    // zero output) and MPPI's defaults, run by `guro sim` and `guro mpc` on those seeds
+    let mean_of = |command: &str, extra: &[&str]| {
+        let (mut ret, mut len) = (0.0, 0.0);
+        for i in 0..2u64 {
+            let seed = ((1u64 << 40) + 3 * 1_000_000 + i).to_string();
+            let out = guro()
+                .args([command, "--task", "flat", "--seconds", "0.2", "--seed", &seed, "--json"])
+                .args(extra)
+                .assert()
+                .success();
+            let m = last_json(&out.get_output().stdout);
+            ret += m["return"].as_f64().unwrap();
+            len += m["length"].as_f64().unwrap();
+        }
+        ret / len
+    };
+    let (free, teacher) = (mean_of("sim", &["--policy", "stand"]), mean_of("mpc", &[]));
+    assert_eq!(r["free"]["mean_reward"].as_f64().unwrap(), free);
+    assert_eq!(r["teacher"]["mean_reward"].as_f64().unwrap(), teacher);
+    let expected = (e["mean_reward"].as_f64().unwrap() - free) / (teacher - free);
+    assert!((r["learning_fraction"].as_f64().unwrap() - expected).abs() < 1e-12);
+    // and they can be skipped
+    let e = last_json(
+        &guro().args(args).args(["--no-references", "--json"]).assert().success().get_output().stdout.clone(),
+    );
+    assert!(e["references"].is_null());
+}

@@ -172,3 +172,75 @@ impl Controller for DtController {
         self.reward = outcome.reward;
     }
 }
+
+/// The learning fraction of a policy, (R − R_free) / (R_teacher − R_free): how much of the gap
+/// between what its action space gives for free and what its teacher does the policy closes,
+/// each R the mean reward per step of the same evaluation episodes. 1 is the teacher's
+/// level, 0 the free gait's; it can be negative, or above 1. `None` when the teacher is no
+/// better or worse than the free gait (the gap is zero), where the fraction is undefined.
+///
+/// # Example
+/// ```
+/// use guro_train::eval::learning_fraction;
+/// // free gait −4 per step, teacher −2: a policy at −3 closes half the gap
+/// assert_eq!(learning_fraction(-3.0, -4.0, -2.0), Some(0.5));
+/// assert_eq!(learning_fraction(-5.0, -4.0, -2.0), Some(-0.5)); // worse than free
+/// assert_eq!(learning_fraction(-1.0, -4.0, -2.0), Some(1.5)); // better than its teacher
+/// assert_eq!(learning_fraction(-3.0, -2.5, -2.5), None); // no gap: undefined
+/// ```
+#[must_use]
+pub fn learning_fraction(policy: f64, free: f64, teacher: f64) -> Option<f64> {
+    let gap = teacher - free;
+    let scale = 1.0 + free.abs().max(teacher.abs());
+    (gap.is_finite() && gap.abs() > 1e-9 * scale).then(|| (policy - free) / gap)
+}
+
+/// The references a learnt policy is read against, on its own evaluation episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct References {
+    /// The action space's zero output: the task's feedforward in the residual space, the
+    /// standing pose in the full space.
+    pub free: EvalSummary,
+    /// The teacher, MPPI, driving the same episodes.
+    pub teacher: EvalSummary,
+    /// [`learning_fraction`] of the evaluated policy's mean reward per step (`None`:
+    /// undefined).
+    pub learning_fraction: Option<f64>,
+}
+
+impl References {
+    /// Runs both references on `seeds` (MPPI with `mppi`, seeded per episode with the world
+    /// seed, as in training) and reads `policy` — the evaluated policy's summary — against them.
+    ///
+    /// # Errors
+    /// Planner errors.
+    pub fn measure(
+        task: &std::sync::Arc<dyn Task>,
+        seeds: &[u64],
+        space: ActionSpace,
+        mppi: &guro_mpc::MppiConfig,
+        policy: &EvalSummary,
+    ) -> Result<Self> {
+        let mut free_run = Vec::with_capacity(seeds.len());
+        let mut teacher_run = Vec::with_capacity(seeds.len());
+        for &seed in seeds {
+            free_run.push(run_episode(task.as_ref(), seed, &mut Free(space), &mut [])?.metrics);
+            let mut planner = guro_mpc::Mppi::new(task.clone(), guro_mpc::MppiConfig { seed, ..mppi.clone() })?;
+            teacher_run.push(run_episode(task.as_ref(), seed, &mut planner, &mut [])?.metrics);
+        }
+        let (free, teacher) = (EvalSummary::of(&free_run), EvalSummary::of(&teacher_run));
+        let learning_fraction = learning_fraction(policy.mean_reward, free.mean_reward, teacher.mean_reward);
+        Ok(Self { free, teacher, learning_fraction })
+    }
+}
+
+/// The action space's zero output, executed.
+struct Free(ActionSpace);
+
+impl Controller for Free {
+    fn act(&mut self, task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
+        action.fill(0.0);
+        self.0.execute(task, world.data().time(), action);
+        Ok(())
+    }
+}

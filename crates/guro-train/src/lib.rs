@@ -48,7 +48,7 @@ pub use algorithm::{IterationRecord, Progress, Timers, Trainer, mix};
 pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
 pub use config::{BufferConfig, ConfigError, DtConfig, Extensions, OptimConfig, TrainConfig};
 pub use error::{Result, TrainError};
-pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, evaluate, evaluate_controller};
+pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, References, evaluate, evaluate_controller, learning_fraction};
 pub use learner::{Algorithm, Report};
 pub use overlay::{overlay, overlay_file};
 pub use run::{Algo, LearnerConfig, Monitor, RunSettings, TrainOptions, TrainSummary, run_loop, train};
