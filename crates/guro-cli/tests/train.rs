@@ -73,8 +73,39 @@ fn smoke_config_trains_every_task_and_fills_the_run_folder() {
                 && v["planner_steps"].as_u64().unwrap() > v["env_steps"].as_u64().unwrap()
         );
         assert!(v["final_eval"]["mean_return"].is_number(), "{v}");
-        for f in ["config.toml", "task.toml", "run.json", "metrics.csv", "train.mcap", "loss.png", "eval_return.png"] {
+        for f in [
+            "config.toml",
+            "task.toml",
+            "run.json",
+            "metrics.csv",
+            "train.mcap",
+            "loss.png",
+            "eval_return.png",
+            "eval_reward.png",
+        ] {
             assert!(dir.join(f).is_file(), "{task}: no {f}");
+        }
+        // every evaluation row carries the references and the learning fraction read from them
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+        let (dt, free, teacher, fraction) = (
+            col("eval_mean_reward"),
+            col("eval_free_mean_reward"),
+            col("eval_teacher_mean_reward"),
+            col("eval_learning_fraction"),
+        );
+        for row in csv.lines().skip(1) {
+            let f: Vec<&str> = row.split(',').collect();
+            let num = |i: usize| f[i].parse::<f64>().ok();
+            match (num(dt), num(free), num(teacher)) {
+                (Some(d), Some(fr), Some(t)) => {
+                    let expected = (d - fr) / (t - fr);
+                    assert!((num(fraction).unwrap() - expected).abs() < 1e-9 * (1.0 + expected.abs()), "{row}");
+                }
+                (None, None, None) => assert_eq!(f[fraction], "", "{row}"),
+                other => panic!("{task}: references without an evaluation or the reverse: {other:?} in {row}"),
+            }
         }
         assert!(Path::new(v["checkpoint"].as_str().unwrap()).is_file());
         // metrics.csv and the MCAP agree on the iteration count

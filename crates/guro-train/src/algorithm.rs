@@ -81,6 +81,21 @@ pub struct Progress {
     pub best_eval_return: Option<f64>,
     /// Log-clock position for the next evaluation episode (ns).
     pub log_clock_ns: u64,
+    /// Mean reward per step of the references on the evaluation episodes (measured at the
+    /// first evaluation: they do not change during a run).
+    #[serde(default)]
+    pub references: Option<ReferenceRewards>,
+}
+
+/// The references' mean rewards per step on a run's evaluation episodes
+/// ([`crate::eval::References`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceRewards {
+    /// The action space's zero output (the feedforward in the residual space, the standing
+    /// pose in the full space).
+    pub free: f64,
+    /// The run's teacher (its MPPI configuration).
+    pub teacher: f64,
 }
 
 impl Progress {
@@ -140,6 +155,22 @@ pub struct IterationRecord {
     pub buffer_steps: usize,
     /// The evaluation of this iteration, if one ran.
     pub eval: Option<EvalSummary>,
+    /// The references on the evaluation episodes and the DT's learning fraction
+    /// (`eval_free_mean_reward`, `eval_teacher_mean_reward`, `eval_learning_fraction`; empty
+    /// where no evaluation ran, and the fraction where it is undefined).
+    #[serde(flatten)]
+    pub references: ReferenceColumns,
+}
+
+/// The reference columns of [`IterationRecord`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct ReferenceColumns {
+    /// Mean reward per step of the action space's zero output on the evaluation episodes.
+    pub eval_free_mean_reward: Option<f64>,
+    /// Mean reward per step of the teacher on the evaluation episodes.
+    pub eval_teacher_mean_reward: Option<f64>,
+    /// (R_DT − R_free) / (R_teacher − R_free).
+    pub eval_learning_fraction: Option<f64>,
 }
 
 /// One MPPI episode on the real simulation: what goes into the buffer and the accounting.
@@ -254,6 +285,16 @@ impl Trainer {
         } else {
             None
         };
+        if eval.is_some() && self.progress.references.is_none() {
+            // the free gait and the teacher on the same held-out episodes, once per run
+            let t_ref = Instant::now();
+            let seeds = self.eval_seeds();
+            let space = cfg.extensions.action_space;
+            let (free, teacher, physics) = crate::eval::reference_runs(&self.task, &seeds, space, &cfg.mppi)?;
+            self.progress.references = Some(ReferenceRewards { free: free.mean_reward, teacher: teacher.mean_reward });
+            self.progress.sim_steps_total += physics;
+            self.progress.timers.eval_s += t_ref.elapsed().as_secs_f64();
+        }
         self.progress.iteration = k;
         Ok(Some(self.record(&reports, &mppi_episodes, eval)))
     }
@@ -369,12 +410,17 @@ impl Trainer {
         self.progress.best_mppi_return.unwrap_or(0.0) * self.config.eval_target_scale
     }
 
+    /// The world seeds of the evaluation episodes.
+    fn eval_seeds(&self) -> Vec<u64> {
+        (0..self.config.eval_episodes as u64).map(|i| EVAL_SEED_BASE + i).collect()
+    }
+
     /// The DT acting alone on `eval_episodes` held-out seeds.
     ///
     /// # Errors
     /// Log errors.
     pub fn evaluate(&self, log: Option<EvalLog<'_>>) -> Result<Vec<EpisodeMetrics>> {
-        let seeds: Vec<u64> = (0..self.config.eval_episodes as u64).map(|i| EVAL_SEED_BASE + i).collect();
+        let seeds = self.eval_seeds();
         let normalizer = self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()));
         let plain = self.device.clone().inner();
         evaluate(
@@ -419,6 +465,14 @@ impl Trainer {
             buffer_predictions: counts.predictions,
             buffer_steps: counts.episode_steps + counts.prediction_steps,
             eval,
+            references: match (eval, self.progress.references) {
+                (Some(e), Some(r)) => ReferenceColumns {
+                    eval_free_mean_reward: Some(r.free),
+                    eval_teacher_mean_reward: Some(r.teacher),
+                    eval_learning_fraction: crate::eval::learning_fraction(e.mean_reward, r.free, r.teacher),
+                },
+                _ => ReferenceColumns::default(),
+            },
         }
     }
 }
@@ -523,7 +577,13 @@ impl crate::Report for IterationRecord {
     const BEHAVIOUR_LABEL: &'static str = "MPPI behaviour episodes";
 
     fn template() -> Self {
-        Self { eval: Some(EvalSummary::default()), ..Self::default() }
+        let some = Some(0.0);
+        let references = ReferenceColumns {
+            eval_free_mean_reward: some,
+            eval_teacher_mean_reward: some,
+            eval_learning_fraction: some,
+        };
+        Self { eval: Some(EvalSummary::default()), references, ..Self::default() }
     }
 
     fn evaluation(&self) -> Option<EvalSummary> {

@@ -221,16 +221,56 @@ impl References {
         mppi: &guro_mpc::MppiConfig,
         policy: &EvalSummary,
     ) -> Result<Self> {
-        let mut free_run = Vec::with_capacity(seeds.len());
-        let mut teacher_run = Vec::with_capacity(seeds.len());
-        for &seed in seeds {
-            free_run.push(run_episode(task.as_ref(), seed, &mut Free(space), &mut [])?.metrics);
-            let mut planner = guro_mpc::Mppi::new(task.clone(), guro_mpc::MppiConfig { seed, ..mppi.clone() })?;
-            teacher_run.push(run_episode(task.as_ref(), seed, &mut planner, &mut [])?.metrics);
-        }
-        let (free, teacher) = (EvalSummary::of(&free_run), EvalSummary::of(&teacher_run));
+        let (free, teacher, _) = reference_runs(task, seeds, space, mppi)?;
+        Ok(Self::read(policy, free, teacher))
+    }
+
+    /// `policy` read against already measured references.
+    #[must_use]
+    pub fn read(policy: &EvalSummary, free: EvalSummary, teacher: EvalSummary) -> Self {
         let learning_fraction = learning_fraction(policy.mean_reward, free.mean_reward, teacher.mean_reward);
-        Ok(Self { free, teacher, learning_fraction })
+        Self { free, teacher, learning_fraction }
+    }
+}
+
+/// The free gait's and the teacher's summaries on `seeds`, and every physics step they took
+/// (the planner's model rollouts included).
+///
+/// # Errors
+/// Planner errors.
+pub fn reference_runs(
+    task: &std::sync::Arc<dyn Task>,
+    seeds: &[u64],
+    space: ActionSpace,
+    mppi: &guro_mpc::MppiConfig,
+) -> Result<(EvalSummary, EvalSummary, u64)> {
+    let mut free_run = Vec::with_capacity(seeds.len());
+    let mut teacher_run = Vec::with_capacity(seeds.len());
+    let mut physics = 0;
+    for &seed in seeds {
+        free_run.push(run_episode(task.as_ref(), seed, &mut Free(space), &mut [])?.metrics);
+        let mut planner = guro_mpc::Mppi::new(task.clone(), guro_mpc::MppiConfig { seed, ..mppi.clone() })?;
+        let mut counted = Counted { planner: &mut planner, physics: 0 };
+        teacher_run.push(run_episode(task.as_ref(), seed, &mut counted, &mut [])?.metrics);
+        physics += counted.physics;
+    }
+    let steps: usize = free_run.iter().chain(&teacher_run).map(|m| m.length).sum();
+    physics += (steps * task.substeps()) as u64;
+    Ok((EvalSummary::of(&free_run), EvalSummary::of(&teacher_run), physics))
+}
+
+/// MPPI, counting the physics steps of its plans.
+struct Counted<'a> {
+    planner: &'a mut guro_mpc::Mppi,
+    physics: u64,
+}
+
+impl Controller for Counted<'_> {
+    fn act(&mut self, task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
+        use guro_mpc::Planner as _;
+        self.planner.act(task, world, action)?;
+        self.physics += self.planner.last_plan().physics_steps;
+        Ok(())
     }
 }
 

@@ -44,7 +44,7 @@ pub mod run;
 mod task;
 
 pub use action_space::ActionSpace;
-pub use algorithm::{IterationRecord, Progress, Timers, Trainer, mix};
+pub use algorithm::{IterationRecord, Progress, ReferenceColumns, ReferenceRewards, Timers, Trainer, mix};
 pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
 pub use config::{BufferConfig, ConfigError, DtConfig, Extensions, OptimConfig, TrainConfig};
 pub use error::{Result, TrainError};

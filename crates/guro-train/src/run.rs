@@ -9,6 +9,8 @@
 //! ├── metrics.csv        one row per iteration
 //! ├── train.mcap         /train/scalars, evaluation episodes (/sim/state, /tf, /episode), /log
 //! ├── eval_return.png    evaluation return vs environment steps
+//! ├── eval_reward.png    evaluation reward per step vs environment steps, beside the free
+//! │                      gait's and the teacher's on the same episodes (GuRO)
 //! ├── loss.png           training loss vs iteration
 //! └── checkpoints/       iter-NNNNNN/ (resumable), LATEST, best.ckpt
 //! ```
@@ -573,9 +575,17 @@ fn draw_plots<R: Report>(dir: &Path, csv: &Path) -> Result<()> {
         bail!("'{}' lacks the expected columns", csv.display());
     };
     let (mut loss_pts, mut ret_pts, mut mppi_pts) = (Vec::new(), Vec::new(), Vec::new());
+    // mean reward per step of the policy and, where the record has them, of its references
+    let per_step = ["eval_mean_reward", "eval_free_mean_reward", "eval_teacher_mean_reward"].map(col);
+    let mut per_step_pts: [Vec<(f64, f64)>; 3] = Default::default();
     for l in lines {
         let f: Vec<&str> = l.split(',').collect();
         let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+        for (c, pts) in per_step.iter().zip(per_step_pts.iter_mut()) {
+            if let (Some(e), Some(v)) = (num(env), c.and_then(num)) {
+                pts.push((e, v));
+            }
+        }
         if let (Some(i), Some(v)) = (num(it), num(loss)) {
             loss_pts.push((i, v));
         }
@@ -596,5 +606,16 @@ fn draw_plots<R: Report>(dir: &Path, csv: &Path) -> Result<()> {
             &[("policy alone (held-out seeds)", ret_pts), (R::BEHAVIOUR_LABEL, mppi_pts)],
         )?;
     }
+    if per_step_pts[1].is_empty() {
+        return Ok(());
+    }
+    let [policy, free, teacher] = per_step_pts;
+    guro_log::plot::line_chart(
+        &dir.join("eval_reward.png"),
+        "Mean reward per step on the held-out episodes",
+        "environment (control) steps",
+        "mean reward per step",
+        &[("policy alone", policy), ("free (zero output)", free), ("teacher (MPPI)", teacher)],
+    )?;
     Ok(())
 }
