@@ -1,6 +1,6 @@
 //! The configuration of `guro train`: serde structs whose defaults are the paper's values
 //! (Section V, "Implementation Settings") where the paper gives one, and documented choices
-//! where it does not. A TOML file overrides any field (see [`crate::config::overlay`]); the
+//! where it does not. A TOML file overrides any field (see [`crate::overlay`](fn@crate::overlay)); the
 //! resolved configuration is written to every run folder as `config.toml`.
 
 use crate::ActionSpace;

@@ -4,7 +4,7 @@
 //! Transformer updates with the Riemannian trust-region optimiser), with what a run needs
 //! around it: the [`ReplayBuffer`], resumable [`checkpoint`]s, [`evaluate`] (the DT acting
 //! alone on held-out seeds), the DT's [`ActionSpace`], the training configuration
-//! ([`TrainConfig`], TOML overrides through [`overlay`]) and the run folder ([`train`]).
+//! ([`TrainConfig`], TOML overrides through [`overlay`](fn@overlay)) and the run folder ([`train`]).
 //!
 //! [`Algorithm`] is the seam every learner implements: GuRO's [`Trainer`] and the paper's
 //! model-free [`baselines`], SAC and TRPO. [`run_loop`] drives any of them through a run

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::MpcError;
 
-/// Settings of [`ForceCrawl`]. The defaults are the values that climb the μ 0.3 incline.
+/// Settings of [`ForceCrawl`](crate::ForceCrawl). The defaults are the values that climb the μ 0.3 incline.
 ///
 /// # Example
 /// ```
@@ -27,7 +27,7 @@ pub struct CrawlConfig {
     /// Swing-foot lift (m). Default 0.04.
     pub swing_height: f64,
     /// How far the centre of mass sways towards the middle of the support triangle before
-    /// each lift ([`sway_target`]): 0 = not at all, 1 = all the way. Default 0.3. A full sway
+    /// each lift (`sway_target`): 0 = not at all, 1 = all the way. Default 0.3. A full sway
     /// asks for more sideways acceleration than the cone leaves (see the module docs).
     pub sway: f64,
     /// Share of the friction coefficient the planned foot forces may use. Default 0.99.

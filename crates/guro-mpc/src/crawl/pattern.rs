@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 use super::CRAWL_ORDER;
 
-/// Swing phase in [0, 1) of each leg (in [`LEGS`] order) at time `t` after the crawl started,
+/// Swing phase in [0, 1) of each leg (in [`LEGS`](guro_sim::robot::LEGS) order) at time `t` after the crawl started,
 /// `None` for a foot in stance. Leg `CRAWL_ORDER[i]` swings at the end of the i-th quarter of
 /// the period, for `swing_share` of the period.
 ///
@@ -36,7 +36,7 @@ pub fn crawl_swing_phase(t: f64, period: f64, swing_share: f64) -> [Option<f64>;
 /// air. It is the middle of the support triangle of the other three feet, cut at the centre of
 /// mass's `x` (moved into the triangle's x range when it lies outside), in the horizontal
 /// plane. There the vertical projection of the centre of mass has the most margin. Only the
-/// edges the cut crosses bound it. [`ForceCrawl`] sways [`CrawlConfig::sway`] of the way there.
+/// edges the cut crosses bound it. [`ForceCrawl`](crate::ForceCrawl) sways [`CrawlConfig::sway`](crate::CrawlConfig::sway) of the way there.
 ///
 /// # Example
 /// ```

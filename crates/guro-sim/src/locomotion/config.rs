@@ -38,7 +38,7 @@ impl Default for Command {
     }
 }
 
-/// Weights of the stage cost ℓ (see the [module docs](self) for the formula).
+/// Weights of the stage cost ℓ (see [`CostTerms`](crate::CostTerms) for the terms).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CostWeights {
@@ -113,7 +113,7 @@ pub struct GaitConfig {
     pub amplitude: f64,
     /// How far ahead of each foot, along the task's forward direction, the gait term looks for
     /// the terrain its clearance is measured from (m): the clearance is over the highest point
-    /// within this distance ([`LocomotionTask::gait_clearance`]). Default 0 (the terrain under
+    /// within this distance ([`LocomotionTask::gait_clearance`](crate::LocomotionTask::gait_clearance)). Default 0 (the terrain under
     /// the foot); `stairs` uses 0.08, so a foot in front of a riser is asked to clear the
     /// tread above it instead of being held down to the tread it is on.
     pub clearance_lookahead: f64,

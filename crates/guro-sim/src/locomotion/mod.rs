@@ -97,8 +97,8 @@ impl LocomotionTask {
     /// Builds the task: validates the config, generates the terrain, compiles the scene.
     ///
     /// # Errors
-    /// [`SimError::InvalidConfig`] naming the bad key, [`SimError::Compile`] /
-    /// [`SimError::ReadAsset`] for model problems, [`SimError::MissingElement`] when a custom
+    /// [`SimError::InvalidConfig`](crate::SimError::InvalidConfig) naming the bad key, [`SimError::Compile`](crate::SimError::Compile) /
+    /// [`SimError::ReadAsset`](crate::SimError::ReadAsset) for model problems, [`SimError::MissingElement`](crate::SimError::MissingElement) when a custom
     /// robot lacks an AlienGo element.
     ///
     /// # Example
@@ -560,7 +560,7 @@ impl Task for LocomotionTask {
 /// terrain.
 ///
 /// # Errors
-/// [`SimError::UnknownTask`] listing the valid names.
+/// [`SimError::UnknownTask`](crate::SimError::UnknownTask) listing the valid names.
 ///
 /// # Example
 /// ```

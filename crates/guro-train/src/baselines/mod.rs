@@ -6,7 +6,7 @@
 //!
 //! Each is one file, readable top to bottom next to its paper, implementing
 //! [`crate::Algorithm`]. Around them: their networks ([`nets`]), the parallel worlds as they
-//! see them ([`env`]), the off-policy [`replay`] buffer, flat parameter vectors ([`flat`]) and
+//! see them ([`env`](mod@env)), the off-policy [`replay`] buffer, flat parameter vectors ([`flat`]) and
 //! the acting policy on disk ([`policy`], what `guro eval` reads).
 //!
 //! Everything else is GuRO's: the task's observation, reward, termination and action space

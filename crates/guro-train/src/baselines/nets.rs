@@ -244,7 +244,7 @@ impl GaussianMlp {
     }
 }
 
-/// Σ_i log N(x_i; μ_i, σ_i²) over the last dimension: [B, A] → [B].
+/// Σ_i log N(x_i; μ_i, σ_i²) over the last dimension: `[B, A] → [B]`.
 #[must_use]
 pub fn gaussian_log_prob(x: Tensor<2>, mean: Tensor<2>, log_std: Tensor<2>) -> Tensor<1> {
     let var = log_std.clone().mul_scalar(2.0).exp();
@@ -252,7 +252,7 @@ pub fn gaussian_log_prob(x: Tensor<2>, mean: Tensor<2>, log_std: Tensor<2>) -> T
     per_dim.sum_dim(1).squeeze_dim::<1>(1)
 }
 
-/// KL(N(μ₁, σ₁²) ‖ N(μ₂, σ₂²)) summed over the last dimension: [B, A] → [B].
+/// KL(N(μ₁, σ₁²) ‖ N(μ₂, σ₂²)) summed over the last dimension: `[B, A] → [B]`.
 #[must_use]
 pub fn gaussian_kl(mean1: Tensor<2>, log_std1: Tensor<2>, mean2: Tensor<2>, log_std2: Tensor<2>) -> Tensor<1> {
     let var1 = log_std1.clone().mul_scalar(2.0).exp();
@@ -269,7 +269,7 @@ pub fn matrix(values: Vec<f32>, rows: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)
 }
 
-/// A [n] tensor from `values`.
+/// A `[n]` tensor from `values`.
 #[must_use]
 pub fn vector(values: Vec<f32>, device: &Device) -> Tensor<1> {
     let n = values.len();

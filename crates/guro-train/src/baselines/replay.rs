@@ -28,15 +28,15 @@ pub struct Transitions {
 /// A sampled minibatch, row-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Minibatch {
-    /// s [B, obs_dim].
+    /// s `[B, obs_dim]`.
     pub obs: Vec<f32>,
-    /// a [B, act_dim].
+    /// a `[B, act_dim]`.
     pub actions: Vec<f32>,
-    /// r [B].
+    /// r `[B]`.
     pub rewards: Vec<f32>,
-    /// s' [B, obs_dim].
+    /// s' `[B, obs_dim]`.
     pub next_obs: Vec<f32>,
-    /// 1 where s' is a failure state, else 0 [B].
+    /// 1 where s' is a failure state, else 0 `[B]`.
     pub terminated: Vec<f32>,
 }
 
