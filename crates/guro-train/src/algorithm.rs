@@ -412,7 +412,7 @@ impl Trainer {
 
     /// The world seeds of the evaluation episodes.
     fn eval_seeds(&self) -> Vec<u64> {
-        (0..self.config.eval_episodes as u64).map(|i| EVAL_SEED_BASE + i).collect()
+        crate::eval::eval_seeds(self.config.eval_episodes)
     }
 
     /// The DT acting alone on `eval_episodes` held-out seeds.

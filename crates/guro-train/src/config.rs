@@ -222,6 +222,12 @@ pub struct ConfigError {
     pub expected: &'static str,
 }
 
+/// The result of a `guro_sim::check` on the value `v` of `key`, as a [`ConfigError`] naming
+/// both (every configuration's validation goes through here).
+pub(crate) fn named<V: ToString>(key: &str, v: V, r: Result<(), guro_sim::check::Expected>) -> Result<(), ConfigError> {
+    r.map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+}
+
 impl TrainConfig {
     /// Checks every value; the error names the key path.
     ///
@@ -237,27 +243,24 @@ impl TrainConfig {
     /// ```
     pub fn validate(&self) -> Result<(), ConfigError> {
         use guro_sim::check;
-        fn key<V: ToString>(key: &str, v: V, r: Result<(), check::Expected>) -> Result<(), ConfigError> {
-            r.map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
-        }
-        let pos = |k: &str, v: f64| key(k, v, check::positive(v));
-        let unit = |k: &str, v: f64| key(k, v, check::open_unit(v));
-        let finite = |k: &str, v: f64| key(k, v, check::finite(v));
-        let count = |k: &str, v: usize| key(k, v, check::count(v));
+        let pos = |k: &str, v: f64| named(k, v, check::positive(v));
+        let unit = |k: &str, v: f64| named(k, v, check::open_unit(v));
+        let finite = |k: &str, v: f64| named(k, v, check::finite(v));
+        let count = |k: &str, v: usize| named(k, v, check::count(v));
         count("iterations", self.iterations)?;
         count("episodes_per_iteration", self.episodes_per_iteration)?;
         pos("episode_seconds", self.episode_seconds)?;
         count("updates_per_iteration", self.updates_per_iteration)?;
         count("batch", self.batch)?;
         pos("gamma", self.gamma)?;
-        key("gamma", self.gamma, check::within(self.gamma, 0.0, 1.0, "a number in (0, 1]"))?;
+        named("gamma", self.gamma, check::within(self.gamma, 0.0, 1.0, "a number in (0, 1]"))?;
         count("eval_every", self.eval_every)?;
         count("eval_episodes", self.eval_episodes)?;
         pos("eval_target_scale", self.eval_target_scale)?;
         count("checkpoint_every", self.checkpoint_every)?;
         count("keep_checkpoints", self.keep_checkpoints)?;
         let x = &self.extensions;
-        key("extensions.dagger", x.dagger, check::within(x.dagger, 0.0, 1.0, "a probability in [0, 1]"))?;
+        named("extensions.dagger", x.dagger, check::within(x.dagger, 0.0, 1.0, "a probability in [0, 1]"))?;
         count("extensions.dagger_start", x.dagger_start)?;
         count("buffer.capacity_steps", self.buffer.capacity_steps)?;
         count("buffer.prediction_every", self.buffer.prediction_every)?;

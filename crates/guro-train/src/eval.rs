@@ -15,6 +15,18 @@ use guro_log::{EpisodeLog, Level, RunLog};
 /// below it, so evaluation never replays a start state the DT was trained on.
 pub const EVAL_SEED_BASE: u64 = 1 << 40;
 
+/// The world seeds of a run's `n` held-out evaluation episodes: the same for every learner,
+/// so their evaluations are of the same episodes.
+///
+/// # Example
+/// ```
+/// assert_eq!(guro_train::eval::eval_seeds(2), vec![1 << 40, (1 << 40) + 1]);
+/// ```
+#[must_use]
+pub fn eval_seeds(n: usize) -> Vec<u64> {
+    (0..n as u64).map(|i| EVAL_SEED_BASE + i).collect()
+}
+
 /// Aggregate metrics of a set of evaluation episodes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct EvalSummary {

@@ -219,15 +219,16 @@ pub struct TrainSummary {
 }
 
 /// Creates (or, for a resume, reads) the run folder and everything needed before any work:
-/// the folder, the training and task configurations and `run.json`.
+/// the folder, the training and task configurations and `run.json` (`resumed`: the run file of
+/// the folder `opts.resume`, already read).
 fn prepare<C: LearnerConfig>(
     opts: &TrainOptions,
     algo: Algo,
+    resumed: Option<RunFile>,
     tweak: impl FnOnce(&mut C),
 ) -> Result<(PathBuf, C, RunFile, LocomotionConfig)> {
-    if let Some(dir) = &opts.resume {
+    if let (Some(dir), Some(run)) = (&opts.resume, resumed) {
         let cfg_path = dir.join("config.toml");
-        let run = read_run_file(dir)?;
         let mut cfg: C =
             crate::overlay::overlay_file(&C::default(), &cfg_path).map_err(|e| written_by(dir, &run, e))?;
         if let Some(n) = opts.iterations {
@@ -339,10 +340,8 @@ fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
 /// # Errors
 /// Bad configuration, unwritable run folder (before any work), corrupt checkpoint, I/O.
 pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) -> Result<TrainSummary> {
-    let algo = match &opts.resume {
-        Some(dir) => read_run_file(dir)?.algo,
-        None => opts.algo,
-    };
+    let resumed = opts.resume.as_deref().map(read_run_file).transpose()?;
+    let algo = resumed.as_ref().map_or(opts.algo, |r| r.algo);
     if algo != Algo::Guro && opts.optimizer.is_some() && opts.resume.is_none() {
         bail!("--optimizer chooses GuRO's update rule; --algo {algo} has its own (see its configuration)");
     }
@@ -350,6 +349,7 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
         Algo::Guro => start(
             opts,
             algo,
+            resumed,
             Trainer::new,
             |c: &mut TrainConfig| {
                 if let Some(k) = opts.optimizer {
@@ -359,8 +359,8 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
             stop,
             monitor,
         ),
-        Algo::Sac => start(opts, algo, crate::baselines::sac::Sac::new, |_| {}, stop, monitor),
-        Algo::Trpo => start(opts, algo, crate::baselines::trpo::Trpo::new, |_| {}, stop, monitor),
+        Algo::Sac => start(opts, algo, resumed, crate::baselines::sac::Sac::new, |_| {}, stop, monitor),
+        Algo::Trpo => start(opts, algo, resumed, crate::baselines::trpo::Trpo::new, |_| {}, stop, monitor),
     }
 }
 
@@ -369,12 +369,13 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
 fn start<C: LearnerConfig, A: Algorithm>(
     opts: &TrainOptions,
     algo: Algo,
+    resumed: Option<RunFile>,
     make: impl FnOnce(C, Arc<dyn Task>, u64) -> A,
     tweak: impl FnOnce(&mut C),
     stop: &AtomicBool,
     monitor: &mut dyn Monitor,
 ) -> Result<TrainSummary> {
-    let (dir, cfg, run, mut task_cfg) = prepare::<C>(opts, algo, tweak)?;
+    let (dir, cfg, run, mut task_cfg) = prepare::<C>(opts, algo, resumed, tweak)?;
     task_cfg.episode_seconds = cfg.episode_seconds();
     let locomotion = Arc::new(LocomotionTask::new(task_cfg, &crate::robot_source(None))?);
     let meta = RunMeta {

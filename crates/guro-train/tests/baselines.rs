@@ -134,7 +134,7 @@ fn zero_policy_reward(task: &Arc<dyn Task>) -> f64 {
             Ok(())
         }
     }
-    let seeds: Vec<u64> = (0..8).map(|i| guro_train::EVAL_SEED_BASE + i).collect();
+    let seeds = guro_train::eval::eval_seeds(8);
     let e = guro_train::evaluate_controller(task.as_ref(), &seeds, &mut Zero, serde_json::json!({}), "", None, |_| {})
         .unwrap();
     EvalSummary::of(&e).mean_reward

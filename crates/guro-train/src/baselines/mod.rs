@@ -30,10 +30,13 @@ use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
 use crate::ActionSpace;
-use crate::config::ConfigError;
+use crate::algorithm::{Progress, Timers};
+use crate::config::{ConfigError, named};
 use crate::error::{Context, Result};
+use crate::eval::EvalSummary;
 use crate::run::RunSettings;
 use guro_log::write_atomic;
+use guro_sim::EpisodeMetrics;
 
 /// The schedule of a baseline's run (`[run]` in its TOML): length, parallel worlds,
 /// evaluation, checkpoints, and the action space its policy acts in.
@@ -88,21 +91,13 @@ impl RunSchedule {
     /// # Errors
     /// The first invalid value.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        use guro_sim::check;
-        let count = |k: &str, v: usize| {
-            check::count(v).map_err(|expected| ConfigError { key: format!("run.{k}"), value: v.to_string(), expected })
-        };
-        count("iterations", self.iterations)?;
-        check::positive(self.episode_seconds).map_err(|expected| ConfigError {
-            key: "run.episode_seconds".into(),
-            value: self.episode_seconds.to_string(),
-            expected,
-        })?;
-        count("worlds", self.worlds)?;
-        count("eval_every", self.eval_every)?;
-        count("eval_episodes", self.eval_episodes)?;
-        count("checkpoint_every", self.checkpoint_every)?;
-        count("keep_checkpoints", self.keep_checkpoints)
+        count("run.iterations", self.iterations)?;
+        positive("run.episode_seconds", self.episode_seconds)?;
+        count("run.worlds", self.worlds)?;
+        count("run.eval_every", self.eval_every)?;
+        count("run.eval_episodes", self.eval_episodes)?;
+        count("run.checkpoint_every", self.checkpoint_every)?;
+        count("run.keep_checkpoints", self.keep_checkpoints)
     }
 
     /// The run loop's settings.
@@ -119,19 +114,21 @@ impl RunSchedule {
 
 /// A positive, finite value, or an error naming `key`.
 pub(crate) fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
-    guro_sim::check::positive(v).map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+    named(key, v, guro_sim::check::positive(v))
 }
 
 /// A count ≥ 1, or an error naming `key`.
 pub(crate) fn count(key: &str, v: usize) -> Result<(), ConfigError> {
-    guro_sim::check::count(v).map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+    named(key, v, guro_sim::check::count(v))
 }
 
 /// A value in (0, 1], or an error naming `key`.
 pub(crate) fn unit(key: &str, v: f64) -> Result<(), ConfigError> {
-    guro_sim::check::within(v, 0.0, 1.0, "a number in (0, 1]")
-        .and_then(|()| guro_sim::check::positive(v))
-        .map_err(|expected| ConfigError { key: key.into(), value: v.to_string(), expected })
+    named(
+        key,
+        v,
+        guro_sim::check::within(v, 0.0, 1.0, "a number in (0, 1]").and_then(|()| guro_sim::check::positive(v)),
+    )
 }
 
 /// Writes a module's weights (burn's record) to `path`, atomically.
@@ -187,6 +184,79 @@ fn load_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     Ok(serde_json::from_slice(&bytes).with_context(|| format!("'{}' is not a valid learner state", path.display()))?)
 }
 
+/// One row of a baseline's `metrics.csv` and `/train/scalars`: the columns every baseline
+/// shares, the algorithm's own (`A`: its `losses/…` and `charts/…`), the behaviour episodes
+/// and the evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct BaselineRecord<A> {
+    /// Iteration (1-based).
+    pub iteration: usize,
+    /// Control steps taken in the worlds learnt from.
+    pub env_steps: u64,
+    /// Every physics step spent (training worlds and evaluation).
+    pub sim_steps_total: u64,
+    /// Cumulative time split (`sim_s`: collecting, the policy's forward passes included).
+    #[serde(flatten)]
+    pub timers: Timers,
+    /// The algorithm's own columns.
+    #[serde(flatten)]
+    pub algorithm: A,
+    /// The behaviour episodes that ended this iteration.
+    #[serde(flatten)]
+    pub episodes: EpisodeStats,
+    /// The evaluation of this iteration, if one ran.
+    pub eval: Option<EvalSummary>,
+}
+
+/// A baseline's own columns of its [`BaselineRecord`].
+pub trait AlgorithmColumns: Serialize + Default {
+    /// The column drawn in `loss.png`.
+    const LOSS_COLUMN: &'static str;
+    /// Its value, for progress displays.
+    fn loss(&self) -> f64;
+}
+
+impl<A: AlgorithmColumns> BaselineRecord<A> {
+    /// The record of the iteration `progress` has just completed.
+    fn new(progress: &Progress, algorithm: A, episodes: &[EpisodeMetrics], eval: Option<EvalSummary>) -> Self {
+        Self {
+            iteration: progress.iteration,
+            env_steps: progress.env_steps,
+            sim_steps_total: progress.sim_steps_total,
+            timers: progress.timers,
+            algorithm,
+            episodes: EpisodeStats::of(episodes),
+            eval,
+        }
+    }
+}
+
+impl<A: AlgorithmColumns> crate::Report for BaselineRecord<A> {
+    const LOSS_COLUMN: &'static str = A::LOSS_COLUMN;
+    const BEHAVIOUR_COLUMN: &'static str = "charts/episode_return";
+    const BEHAVIOUR_LABEL: &'static str = "behaviour episodes (exploring)";
+
+    fn template() -> Self {
+        Self { eval: Some(EvalSummary::default()), ..Self::default() }
+    }
+
+    fn evaluation(&self) -> Option<EvalSummary> {
+        self.eval
+    }
+
+    fn loss(&self) -> f64 {
+        self.algorithm.loss()
+    }
+
+    fn behaviour_mean_reward(&self) -> f64 {
+        self.episodes.mean_reward
+    }
+
+    fn set_timers(&mut self, timers: Timers) {
+        self.timers = timers;
+    }
+}
+
 /// What the behaviour episodes that ended during an iteration did (`charts/…` columns).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct EpisodeStats {
@@ -210,18 +280,18 @@ pub struct EpisodeStats {
 impl EpisodeStats {
     /// The statistics of `episodes`.
     #[must_use]
-    pub fn of(episodes: &[guro_sim::EpisodeMetrics]) -> Self {
+    pub fn of(episodes: &[EpisodeMetrics]) -> Self {
         if episodes.is_empty() {
             return Self { mean_return: f64::NAN, mean_reward: f64::NAN, mean_length: f64::NAN, ..Self::default() };
         }
-        let n = episodes.len() as f64;
+        let s = EvalSummary::of(episodes);
         let steps: usize = episodes.iter().map(|m| m.length).sum();
         Self {
-            episodes: episodes.len(),
-            mean_return: episodes.iter().map(|m| m.return_).sum::<f64>() / n,
-            mean_reward: episodes.iter().map(|m| m.return_).sum::<f64>() / steps.max(1) as f64,
-            mean_length: steps as f64 / n,
-            fell: episodes.iter().filter(|m| m.fell).count() as f64 / n,
+            episodes: s.episodes,
+            mean_return: s.mean_return,
+            mean_reward: s.mean_reward,
+            mean_length: steps as f64 / episodes.len() as f64,
+            fell: s.fell_rate,
         }
     }
 }

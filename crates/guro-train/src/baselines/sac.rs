@@ -43,11 +43,11 @@ use super::nets::{
 };
 use super::policy::{PolicyMeta, evaluate_policy, save_policy};
 use super::replay::Transitions;
-use super::{EpisodeStats, RunSchedule};
-use crate::algorithm::{Progress, Timers};
+use super::{BaselineRecord, RunSchedule};
+use crate::algorithm::Progress;
 use crate::config::ConfigError;
 use crate::error::Result;
-use crate::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary};
+use crate::eval::EvalLog;
 use guro_log::bail;
 
 /// SAC's settings. The paper's values where it states them (Adam 3e-4, γ 0.99, buffer 10⁶,
@@ -164,18 +164,9 @@ pub struct Temperature {
     log_alpha: Param<Tensor<1>>,
 }
 
-/// One row of `metrics.csv` for SAC.
+/// SAC's own columns of its [`SacRecord`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct SacRecord {
-    /// Iteration (1-based).
-    pub iteration: usize,
-    /// Control steps taken in the worlds learnt from.
-    pub env_steps: u64,
-    /// Every physics step spent (training worlds and evaluation).
-    pub sim_steps_total: u64,
-    /// Cumulative time split (`sim_s`: collecting, the policy's forward passes included).
-    #[serde(flatten)]
-    pub timers: Timers,
+pub struct SacColumns {
     /// Mean critic loss of the iteration's updates.
     #[serde(rename = "losses/qf_loss")]
     pub qf_loss: f64,
@@ -200,12 +191,10 @@ pub struct SacRecord {
     /// Transitions in the replay buffer.
     #[serde(rename = "charts/buffer")]
     pub buffer: usize,
-    /// The behaviour episodes that ended this iteration.
-    #[serde(flatten)]
-    pub episodes: EpisodeStats,
-    /// The evaluation of this iteration, if one ran.
-    pub eval: Option<EvalSummary>,
 }
+
+/// One row of `metrics.csv` for SAC.
+pub type SacRecord = BaselineRecord<SacColumns>;
 
 /// Counters besides [`Progress`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -369,11 +358,7 @@ impl Sac {
         };
         self.progress.iteration = k;
         let per = |v: f64, m: usize| if m == 0 { f64::NAN } else { v / m as f64 };
-        Ok(Some(SacRecord {
-            iteration: k,
-            env_steps: self.progress.env_steps,
-            sim_steps_total: self.progress.sim_steps_total,
-            timers: self.progress.timers,
+        let columns = SacColumns {
             qf_loss: per(losses.qf, losses.critic_updates),
             qf1_values: per(losses.qf1, losses.critic_updates),
             actor_loss: per(losses.actor, losses.actor_updates),
@@ -382,9 +367,8 @@ impl Sac {
             entropy: per(losses.entropy, losses.actor_updates),
             updates: self.counters.updates,
             buffer: self.buffer.len(),
-            episodes: EpisodeStats::of(&episodes),
-            eval,
-        }))
+        };
+        Ok(Some(SacRecord::new(&self.progress, columns, &episodes, eval)))
     }
 
     /// One critic update, and the actor and temperature updates when due.
@@ -453,7 +437,7 @@ impl Sac {
     /// # Errors
     /// Log errors.
     pub fn evaluate(&self, log: Option<EvalLog<'_>>) -> Result<Vec<guro_sim::EpisodeMetrics>> {
-        let seeds: Vec<u64> = (0..self.config.run.eval_episodes as u64).map(|i| EVAL_SEED_BASE + i).collect();
+        let seeds = crate::eval::eval_seeds(self.config.run.eval_episodes);
         let plain = self.device.clone().inner();
         evaluate_policy(&self.actor.valid(), &self.policy_meta(), self.task.as_ref(), &seeds, &plain, log)
     }
@@ -575,28 +559,10 @@ impl crate::Algorithm for Sac {
     }
 }
 
-impl crate::Report for SacRecord {
+impl super::AlgorithmColumns for SacColumns {
     const LOSS_COLUMN: &'static str = "losses/qf_loss";
-    const BEHAVIOUR_COLUMN: &'static str = "charts/episode_return";
-    const BEHAVIOUR_LABEL: &'static str = "behaviour episodes (exploring)";
-
-    fn template() -> Self {
-        Self { eval: Some(EvalSummary::default()), ..Self::default() }
-    }
-
-    fn evaluation(&self) -> Option<EvalSummary> {
-        self.eval
-    }
 
     fn loss(&self) -> f64 {
         self.qf_loss
-    }
-
-    fn behaviour_mean_reward(&self) -> f64 {
-        self.episodes.mean_reward
-    }
-
-    fn set_timers(&mut self, timers: Timers) {
-        self.timers = timers;
     }
 }

@@ -40,11 +40,11 @@ use super::nets::{
     vector,
 };
 use super::policy::{PolicyMeta, evaluate_policy, save_policy};
-use super::{EpisodeStats, RunSchedule};
-use crate::algorithm::{Progress, Timers};
+use super::{BaselineRecord, RunSchedule};
+use crate::algorithm::Progress;
 use crate::config::ConfigError;
 use crate::error::Result;
-use crate::eval::{EVAL_SEED_BASE, EvalLog, EvalSummary};
+use crate::eval::EvalLog;
 use burn::module::Module;
 use guro_log::bail;
 
@@ -112,6 +112,8 @@ impl TrpoConfig {
     /// The first invalid value.
     pub fn validate(&self) -> Result<(), ConfigError> {
         use super::{count, positive, unit};
+        use crate::config::named;
+        use guro_sim::check;
         self.run.validate()?;
         count("n_steps", self.n_steps)?;
         if !self.n_steps.is_multiple_of(self.run.worlds) {
@@ -125,16 +127,8 @@ impl TrpoConfig {
         unit("gae_lambda", self.gae_lambda)?;
         positive("target_kl", self.target_kl)?;
         count("cg_steps", self.cg_steps)?;
-        guro_sim::check::non_negative(self.cg_damping).map_err(|expected| ConfigError {
-            key: "cg_damping".into(),
-            value: self.cg_damping.to_string(),
-            expected,
-        })?;
-        guro_sim::check::open_unit(self.line_search_shrink).map_err(|expected| ConfigError {
-            key: "line_search_shrink".into(),
-            value: self.line_search_shrink.to_string(),
-            expected,
-        })?;
+        named("cg_damping", self.cg_damping, check::non_negative(self.cg_damping))?;
+        named("line_search_shrink", self.line_search_shrink, check::open_unit(self.line_search_shrink))?;
         count("line_search_steps", self.line_search_steps)?;
         count("value_epochs", self.value_epochs)?;
         positive("value_lr", self.value_lr)?;
@@ -146,26 +140,13 @@ impl TrpoConfig {
                 expected: "layer widths ≥ 1",
             });
         }
-        guro_sim::check::finite(self.log_std_init).map_err(|expected| ConfigError {
-            key: "log_std_init".into(),
-            value: self.log_std_init.to_string(),
-            expected,
-        })
+        named("log_std_init", self.log_std_init, check::finite(self.log_std_init))
     }
 }
 
-/// One row of `metrics.csv` for TRPO.
+/// TRPO's own columns of its [`TrpoRecord`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct TrpoRecord {
-    /// Iteration (1-based).
-    pub iteration: usize,
-    /// Control steps taken in the worlds learnt from.
-    pub env_steps: u64,
-    /// Every physics step spent (training worlds and evaluation).
-    pub sim_steps_total: u64,
-    /// Cumulative time split (`sim_s`: collecting, the policy's forward passes included).
-    #[serde(flatten)]
-    pub timers: Timers,
+pub struct TrpoColumns {
     /// L(φ) − L(φk) of the step taken (0 when the old policy was kept).
     #[serde(rename = "losses/policy_improvement")]
     pub improvement: f64,
@@ -187,12 +168,10 @@ pub struct TrpoRecord {
     /// Explained variance of the returns by the value function before its update.
     #[serde(rename = "charts/explained_variance")]
     pub explained_variance: f64,
-    /// The behaviour episodes that ended during the rollout.
-    #[serde(flatten)]
-    pub episodes: EpisodeStats,
-    /// The evaluation of this iteration, if one ran.
-    pub eval: Option<EvalSummary>,
 }
+
+/// One row of `metrics.csv` for TRPO.
+pub type TrpoRecord = BaselineRecord<TrpoColumns>;
 
 /// Random-stream purposes.
 const INIT: u64 = 10;
@@ -295,11 +274,7 @@ impl Trpo {
         self.progress.iteration = k;
         let (_, log_std) = self.policy.valid().forward(matrix(obs[..od].to_vec(), 1, &self.device.clone().inner()));
         let std = values(log_std.exp().mean())[0];
-        Ok(Some(TrpoRecord {
-            iteration: k,
-            env_steps: self.progress.env_steps,
-            sim_steps_total: self.progress.sim_steps_total,
-            timers: self.progress.timers,
+        let columns = TrpoColumns {
             improvement: step.improvement,
             value_loss,
             kl: step.kl,
@@ -307,9 +282,8 @@ impl Trpo {
             backtracks: step.backtracks,
             std: f64::from(std),
             explained_variance,
-            episodes: EpisodeStats::of(&episodes),
-            eval,
-        }))
+        };
+        Ok(Some(TrpoRecord::new(&self.progress, columns, &episodes, eval)))
     }
 
     /// `n_steps` transitions over the worlds, acting with samples of the current policy.
@@ -466,7 +440,7 @@ impl Trpo {
     /// # Errors
     /// Log errors.
     pub fn evaluate(&self, log: Option<EvalLog<'_>>) -> Result<Vec<guro_sim::EpisodeMetrics>> {
-        let seeds: Vec<u64> = (0..self.config.run.eval_episodes as u64).map(|i| EVAL_SEED_BASE + i).collect();
+        let seeds = crate::eval::eval_seeds(self.config.run.eval_episodes);
         let plain = self.device.clone().inner();
         evaluate_policy(&self.policy.valid(), &self.policy_meta(), self.task.as_ref(), &seeds, &plain, log)
     }
@@ -641,29 +615,11 @@ impl crate::Algorithm for Trpo {
     }
 }
 
-impl crate::Report for TrpoRecord {
+impl super::AlgorithmColumns for TrpoColumns {
     const LOSS_COLUMN: &'static str = "losses/value_loss";
-    const BEHAVIOUR_COLUMN: &'static str = "charts/episode_return";
-    const BEHAVIOUR_LABEL: &'static str = "behaviour episodes (exploring)";
-
-    fn template() -> Self {
-        Self { eval: Some(EvalSummary::default()), ..Self::default() }
-    }
-
-    fn evaluation(&self) -> Option<EvalSummary> {
-        self.eval
-    }
 
     fn loss(&self) -> f64 {
         self.value_loss
-    }
-
-    fn behaviour_mean_reward(&self) -> f64 {
-        self.episodes.mean_reward
-    }
-
-    fn set_timers(&mut self, timers: Timers) {
-        self.timers = timers;
     }
 }
 
