@@ -31,9 +31,92 @@ pub enum Command {
     Train(TrainArgs),
     /// Evaluate a trained policy (any algorithm's checkpoint) acting alone.
     Eval(EvalArgs),
+    /// Run an experiment: methods × tasks × seeds, each an ordinary run folder; re-running
+    /// continues it.
+    #[command(subcommand)]
+    Experiment(ExperimentCommand),
+    /// Compare the runs of an experiment (or published summaries): Table I, Welch's t,
+    /// Cohen's d, bootstrap intervals and learning-curve figures.
+    Stats(StatsArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// `guro experiment ...`.
+#[derive(Debug, Subcommand)]
+pub enum ExperimentCommand {
+    /// Run every run of the spec that is not finished: finished runs are skipped, stopped
+    /// ones resumed, so the same command continues after a crash.
+    Run(ExperimentRunArgs),
+    /// Print one self-contained command per run (for a Slurm job array, GNU parallel or any
+    /// runner); each command, run anywhere, does what `run --only` does for its run.
+    Plan(ExperimentPlanArgs),
+}
+
+/// `guro experiment run`.
+#[derive(Debug, Args)]
+pub struct ExperimentRunArgs {
+    /// The experiment spec (see experiments/small.toml).
+    #[arg(value_name = "SPEC.toml")]
+    pub spec: PathBuf,
+    /// Runs at a time, each a child process (its output goes to console.log in its run folder).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=256))]
+    pub jobs: u64,
+    /// Only this run (`<task>/<method>/seed-<n>`, as `plan` prints), in this process;
+    /// repeatable.
+    #[arg(long, value_name = "ID")]
+    pub only: Vec<String>,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `guro experiment plan`.
+#[derive(Debug, Args)]
+pub struct ExperimentPlanArgs {
+    /// The experiment spec.
+    #[arg(value_name = "SPEC.toml")]
+    pub spec: PathBuf,
+    /// Only the runs that are not finished yet.
+    #[arg(long)]
+    pub pending: bool,
+    /// The program the commands start with.
+    #[arg(long, default_value = "guro")]
+    pub exe: String,
+    /// Print a JSON object as the last line of stdout (the runs, their state and command).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `guro stats`.
+#[derive(Debug, Args)]
+pub struct StatsArgs {
+    /// Folder holding run folders at any depth (an experiment's `out`), or several.
+    #[arg(value_name = "DIR", required_unless_present = "summary")]
+    pub dirs: Vec<PathBuf>,
+    /// Compare published summary rows instead: a CSV with columns method,task,mean,sd,n.
+    #[arg(long, value_name = "F.csv", conflicts_with = "dirs")]
+    pub summary: Option<PathBuf>,
+    /// The method compared against every other [default: `ours-riemannian` if present, else
+    /// the first method].
+    #[arg(long, value_name = "METHOD")]
+    pub baseline: Option<String>,
+    /// The metrics.csv column compared: each run's last value of it.
+    #[arg(long, value_name = "M", default_value = "eval_mean_reward")]
+    pub metric: String,
+    /// Write the report here: table.md, table.csv, stats.json, tests.csv and the figures.
+    #[arg(long, value_name = "REPORT_DIR")]
+    pub out: Option<PathBuf>,
+    /// Bootstrap resamples of the 95 % interval of the mean difference.
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(100..=10_000_000))]
+    pub resamples: u64,
+    /// Seed of the bootstrap.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `guro train`.
@@ -64,6 +147,14 @@ pub struct TrainArgs {
     /// Number of iterations (overrides the config; with --resume, extends the run).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     pub iterations: Option<u64>,
+    /// Stop once this many environment (control) steps are collected, at the end of the
+    /// iteration that reaches it (overrides the config's budget; with --resume, extends it).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub env_steps: Option<u64>,
+    /// Stop once training has taken this many seconds of wall time, resumed sessions
+    /// included (overrides the config's budget; with --resume, extends it).
+    #[arg(long, value_name = "S", value_parser = parse_seconds)]
+    pub wall_seconds: Option<f64>,
     /// Seed of everything random in the run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

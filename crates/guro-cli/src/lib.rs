@@ -11,6 +11,8 @@
 //! guro mpc --task flat --seconds 10 --seed 0 --log mpc.mcap --json
 //! guro train --task incline --config configs/smoke.toml --out runs/smoke --json
 //! guro eval --checkpoint runs/smoke/checkpoints/best.ckpt --task incline --episodes 5 --json
+//! guro experiment run experiments/small.toml --jobs 2
+//! guro stats runs/experiments/small --out runs/experiments/small/report
 //! guro bench sim --task flat --worlds 8 --json
 //! guro bench mpc --task flat --json
 //! guro bench dt --json
@@ -24,7 +26,7 @@ pub mod policy;
 pub mod progress;
 pub mod report;
 
-use cli::{BenchCommand, Cli, Command};
+use cli::{BenchCommand, Cli, Command, ExperimentCommand};
 
 /// Runs a parsed command line.
 ///
@@ -37,6 +39,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mpc(a) => commands::mpc::run(&a),
         Command::Train(a) => commands::train::run(&a),
         Command::Eval(a) => commands::eval::run(&a),
+        Command::Experiment(ExperimentCommand::Run(a)) => commands::experiment::run(&a),
+        Command::Experiment(ExperimentCommand::Plan(a)) => commands::experiment::plan(&a),
+        Command::Stats(a) => commands::stats::run(&a),
         Command::Bench(BenchCommand::Sim(a)) => commands::bench_sim::run(&a),
         Command::Bench(BenchCommand::Mpc(a)) => commands::bench_mpc::run(&a),
         Command::Bench(BenchCommand::InclineMap(a)) => commands::bench_incline::run(&a),

@@ -1,7 +1,8 @@
 //! Logs that do not break the progress bar: a `tracing` writer that prints above the bar.
 
 use std::io::Write;
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -93,4 +94,20 @@ impl guro_train::Monitor for BarMonitor {
         self.bar.finish_and_clear();
         detach();
     }
+}
+
+/// A flag raised by the first Ctrl-C (after printing `first`); a second Ctrl-C prints `second`
+/// and exits at once with status 130.
+#[must_use]
+pub fn stop_on_ctrl_c(first: &'static str, second: &'static str) -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("{second}");
+            std::process::exit(130);
+        }
+        eprintln!("{first}");
+    });
+    stop
 }

@@ -3,19 +3,11 @@
 
 use std::path::Path;
 
-use assert_cmd::Command;
+mod common;
+
+use common::{guro, last_json, rows_without_timing};
 
 const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/smoke.toml");
-
-fn guro() -> Command {
-    Command::cargo_bin("guro").unwrap()
-}
-
-fn last_json(out: &[u8]) -> serde_json::Value {
-    let text = String::from_utf8_lossy(out);
-    let line = text.lines().last().expect("no output");
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
-}
 
 fn train(args: &[&str]) -> serde_json::Value {
     last_json(&guro().arg("train").args(args).arg("--json").assert().success().get_output().stdout.clone())
@@ -23,19 +15,6 @@ fn train(args: &[&str]) -> serde_json::Value {
 
 fn failure(args: &[&str]) -> String {
     String::from_utf8_lossy(&guro().args(args).assert().failure().get_output().stderr).to_string()
-}
-
-/// metrics.csv rows without the timing columns (wall_s, sim_s, plan_s, learn_s, eval_s).
-fn rows_without_timing(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-    let timing = ["sim_s", "plan_s", "learn_s", "eval_s", "wall_s"];
-    text.lines()
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            f.iter().zip(&header).filter(|(_, h)| !timing.contains(h)).map(|(v, _)| *v).collect::<Vec<_>>().join(",")
-        })
-        .collect()
 }
 
 /// Count of messages per topic in an MCAP file.

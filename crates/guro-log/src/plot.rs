@@ -1,4 +1,5 @@
-//! PNG charts (plotters): line charts (a run's learning curves) and heat maps. Each is drawn
+//! PNG charts (plotters): line charts (a run's learning curves), lines with ± sd bands (curves
+//! over seeds) and heat maps. Each is drawn
 //! into a temporary sibling file and renamed onto its path, so a chart is complete or absent.
 
 use std::path::Path;
@@ -44,21 +45,55 @@ pub fn line_chart(
     y_label: &str,
     series: &[(&str, Vec<(f64, f64)>)],
 ) -> Result<(), ContextError> {
+    let banded: Vec<(&str, Vec<(f64, f64, f64)>)> =
+        series.iter().map(|(n, pts)| (*n, pts.iter().map(|&(x, y)| (x, y, 0.0)).collect())).collect();
+    chart(path, title, x_label, y_label, &banded, false)
+}
+
+/// Draws lines with shaded bands into `path`: each series is (name, points (x, mean, sd)),
+/// drawn as its mean with the band mean ± sd shaded in the line's colour (e.g. a learning
+/// curve over seeds). Without a system TrueType font the chart has no text.
+///
+/// # Errors
+/// Nothing to plot, or drawing/encoding errors.
+pub fn band_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(&str, Vec<(f64, f64, f64)>)],
+) -> Result<(), ContextError> {
+    chart(path, title, x_label, y_label, series, true)
+}
+
+/// [`line_chart`] and [`band_chart`]: lines of (x, y, sd) points, bands drawn when `bands`.
+fn chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(&str, Vec<(f64, f64, f64)>)],
+    bands: bool,
+) -> Result<(), ContextError> {
     let text = font();
     if !text {
         tracing::warn!("no TrueType font found (looked for {}): '{}' has no labels", FONTS.join(", "), path.display());
     }
-    let pts: Vec<(f64, f64)> =
-        series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+    let sd = |s: f64| if bands && s.is_finite() { s } else { 0.0 };
+    let pts: Vec<(f64, f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.1.iter().copied())
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
     if pts.is_empty() {
         crate::bail!("nothing to plot in '{}'", path.display());
     }
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (x, y) in &pts {
+    for (x, y, s) in &pts {
         x0 = x0.min(*x);
         x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
+        y0 = y0.min(*y - sd(*s));
+        y1 = y1.max(*y + sd(*s));
     }
     if x1 <= x0 {
         x1 = x0 + 1.0;
@@ -81,7 +116,15 @@ pub fn line_chart(
         }
         for (i, (name, s)) in series.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
-            let drawn = chart.draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)).point_size(3))?;
+            let line: Vec<(f64, f64, f64)> = s.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            if bands && line.iter().any(|p| sd(p.2) > 0.0) {
+                let mut outline: Vec<(f64, f64)> = line.iter().map(|p| (p.0, p.1 + sd(p.2))).collect();
+                outline.extend(line.iter().rev().map(|p| (p.0, p.1 - sd(p.2))));
+                chart.draw_series(std::iter::once(Polygon::new(outline, color.mix(0.18).filled())))?;
+            }
+            let drawn = chart.draw_series(
+                LineSeries::new(line.iter().map(|p| (p.0, p.1)), color.stroke_width(2)).point_size(3),
+            )?;
             if text && !name.is_empty() {
                 drawn
                     .label(*name)

@@ -250,6 +250,7 @@ impl Trainer {
     /// # Errors
     /// Planner or log errors.
     pub fn iteration(&mut self, stop: &AtomicBool, log: Option<EvalLog<'_>>) -> Result<Option<IterationRecord>> {
+        let t_iteration = Instant::now();
         let k = self.progress.iteration + 1;
         let cfg = self.config.clone();
 
@@ -278,7 +279,8 @@ impl Trainer {
         self.progress.timers.learn_s += t_learn.elapsed().as_secs_f64();
 
         // Evaluate the DT acting alone on held-out seeds.
-        let eval = if k.is_multiple_of(cfg.eval_every) || k == cfg.iterations {
+        let last = cfg.budget.is_final(k, cfg.iterations, &self.progress, t_iteration.elapsed().as_secs_f64());
+        let eval = if k.is_multiple_of(cfg.eval_every) || last {
             let t_eval = Instant::now();
             let episodes = self.evaluate(log)?;
             Some(self.progress.evaluated(&episodes, self.task.substeps(), t_eval.elapsed().as_secs_f64()))

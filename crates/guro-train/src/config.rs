@@ -15,6 +15,9 @@ use serde::{Deserialize, Serialize};
 pub struct TrainConfig {
     /// Iterations k of Algorithm 1.
     pub iterations: usize,
+    /// Stop earlier, once this many environment steps or this much wall time is spent
+    /// (`[budget]`; 0 is no limit, the default).
+    pub budget: crate::Budget,
     /// MPPI episodes rolled out per iteration (Algorithm 1, line 5).
     pub episodes_per_iteration: usize,
     /// Length of each rollout and evaluation episode (simulated s; episodes also end on a fall).
@@ -58,6 +61,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             iterations: 140,
+            budget: crate::Budget::default(),
             episodes_per_iteration: 1,
             episode_seconds: 10.0,
             updates_per_iteration: 10,
@@ -248,6 +252,7 @@ impl TrainConfig {
         let finite = |k: &str, v: f64| named(k, v, check::finite(v));
         let count = |k: &str, v: usize| named(k, v, check::count(v));
         count("iterations", self.iterations)?;
+        self.budget.validate("budget")?;
         count("episodes_per_iteration", self.episodes_per_iteration)?;
         pos("episode_seconds", self.episode_seconds)?;
         count("updates_per_iteration", self.updates_per_iteration)?;

@@ -5,7 +5,7 @@ use crate::error::Result;
 use burn::tensor::Device;
 use guro_dt::{Actor, DecisionTransformer, DecisionTransformerConfig, ObsNormalizer};
 use guro_sim::{BoxError, Controller, EpisodeMetrics, StepOutcome, Task, World, run_episode};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::ActionSpace;
@@ -28,7 +28,7 @@ pub fn eval_seeds(n: usize) -> Vec<u64> {
 }
 
 /// Aggregate metrics of a set of evaluation episodes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {
     /// Mean undiscounted episode return.
     pub mean_return: f64,

@@ -60,3 +60,49 @@ pub fn overlay_file<T: Serialize + DeserializeOwned>(defaults: &T, path: &Path) 
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read '{}'", path.display()))?;
     overlay(defaults, &text, &path.display().to_string())
 }
+
+/// The first key at which two configurations differ, and its two values (see [`difference`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Difference {
+    /// Key path, e.g. `optim.trust.max_kl`.
+    pub key: String,
+    /// The value in the first configuration (`-` where it lacks the key).
+    pub left: String,
+    /// The value in the second.
+    pub right: String,
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} is {} against {}", self.key, self.left, self.right)
+    }
+}
+
+/// The first key (in sorted order) at which the configurations `a` and `b` differ, or `None`
+/// when they are equal.
+///
+/// # Example
+/// ```
+/// let a: toml::Value = toml::from_str("x = 1\n[t]\ny = 2.0").unwrap();
+/// let b: toml::Value = toml::from_str("x = 1\n[t]\ny = 3.0").unwrap();
+/// let d = guro_train::overlay::difference(&a, &b).unwrap();
+/// assert_eq!(d.to_string(), "t.y is 2.0 against 3.0");
+/// assert!(guro_train::overlay::difference(&a, &a).is_none());
+/// ```
+#[must_use]
+pub fn difference(a: &toml::Value, b: &toml::Value) -> Option<Difference> {
+    fn walk(a: Option<&toml::Value>, b: Option<&toml::Value>, path: &str) -> Option<Difference> {
+        if let (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) = (a, b) {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            return keys.into_iter().find_map(|k| {
+                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                walk(x.get(k), y.get(k), &p)
+            });
+        }
+        (a != b).then(|| {
+            let show = |v: Option<&toml::Value>| v.map_or_else(|| "-".to_string(), toml::Value::to_string);
+            Difference { key: if path.is_empty() { "(the whole file)".into() } else { path.into() }, left: show(a), right: show(b) }
+        })
+    }
+    walk(Some(a), Some(b), "")
+}

@@ -7,6 +7,7 @@
 //! ├── task.toml          resolved task configuration
 //! ├── run.json           task, seed, command line
 //! ├── metrics.csv        one row per iteration
+//! ├── summary.json       what the run reports, once finished (absent while it runs or is stopped)
 //! ├── train.mcap         /train/scalars, evaluation episodes (/sim/state, /tf, /episode), /log
 //! ├── eval_return.png    evaluation return vs environment steps
 //! ├── eval_reward.png    evaluation reward per step vs environment steps, beside the free
@@ -50,6 +51,11 @@ pub struct TrainOptions {
     pub resume: Option<PathBuf>,
     /// Override the number of iterations (e.g. to extend a resumed run).
     pub iterations: Option<usize>,
+    /// Override the budget (with `resume` too, e.g. to extend a run).
+    pub budget: Option<Budget>,
+    /// TOML text overriding the learner's configuration after `config` (ignored with
+    /// `resume`), with the name its errors give it: `(source, text)`.
+    pub overrides: Option<(String, String)>,
     /// Override GuRO's update rule (ignored with `resume`; only with [`Algo::Guro`]).
     pub optimizer: Option<guro_optim::OptimizerKind>,
     /// The learner (ignored with `resume`: the run's own is used).
@@ -100,6 +106,8 @@ pub trait LearnerConfig: Serialize + serde::de::DeserializeOwned + Default + Clo
     fn check(&self) -> Result<(), crate::ConfigError>;
     /// The number of iterations, to override.
     fn iterations_mut(&mut self) -> &mut usize;
+    /// The budget that may end the run before its iterations, to override.
+    fn budget_mut(&mut self) -> &mut Budget;
     /// The run loop's settings.
     fn settings(&self) -> RunSettings;
     /// Length of the training and evaluation episodes (simulated s).
@@ -115,9 +123,13 @@ impl LearnerConfig for TrainConfig {
     fn iterations_mut(&mut self) -> &mut usize {
         &mut self.iterations
     }
+    fn budget_mut(&mut self) -> &mut Budget {
+        &mut self.budget
+    }
     fn settings(&self) -> RunSettings {
         RunSettings {
             iterations: self.iterations,
+            budget: self.budget,
             checkpoint_every: self.checkpoint_every,
             keep_checkpoints: self.keep_checkpoints,
             log_eval_episodes: self.log_eval_episodes,
@@ -140,6 +152,9 @@ macro_rules! baseline_config {
             }
             fn iterations_mut(&mut self) -> &mut usize {
                 &mut self.run.iterations
+            }
+            fn budget_mut(&mut self) -> &mut Budget {
+                &mut self.run.budget
             }
             fn settings(&self) -> RunSettings {
                 self.run.settings()
@@ -186,7 +201,7 @@ pub struct RunFile {
 }
 
 /// What a finished (or interrupted) run reports; `guro train --json` prints it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrainSummary {
     /// The run folder.
     pub run_dir: String,
@@ -234,6 +249,9 @@ fn prepare<C: LearnerConfig>(
         if let Some(n) = opts.iterations {
             *cfg.iterations_mut() = n;
         }
+        if let Some(b) = opts.budget {
+            *cfg.budget_mut() = b;
+        }
         cfg.check().with_context(|| format!("in '{}'", cfg_path.display()))?;
         let ours = env!("CARGO_PKG_VERSION");
         if run.version != ours {
@@ -253,21 +271,7 @@ fn prepare<C: LearnerConfig>(
         write_atomic(&cfg_path, toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
         return Ok((dir.clone(), cfg, run, task_cfg));
     }
-    let mut cfg = match &opts.config {
-        Some(p) => crate::overlay::overlay_file(&C::default(), p)?,
-        None => C::default(),
-    };
-    if let Some(n) = opts.iterations {
-        *cfg.iterations_mut() = n;
-    }
-    tweak(&mut cfg);
-    let source = opts.config.as_ref().map_or_else(|| "the defaults".to_string(), |p| format!("'{}'", p.display()));
-    cfg.check().with_context(|| format!("in {source} (the configuration of --algo {algo})"))?;
-    // The task must exist before a folder is made for it.
-    let mut task_cfg = LocomotionConfig::preset(&opts.task, opts.seed)?;
-    if let Some(p) = &opts.task_config {
-        task_cfg = crate::overlay::overlay_file(&task_cfg, p)?;
-    }
+    let (cfg, task_cfg) = resolve::<C>(opts, algo, tweak)?;
     let dir = opts.out.clone().unwrap_or_else(|| {
         let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
         PathBuf::from("runs").join(format!("{}-{}-seed{}-{now}", opts.task, cfg.label(), opts.seed))
@@ -288,6 +292,82 @@ fn prepare<C: LearnerConfig>(
     let run = RunFile { algo, task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
     write_atomic(&dir.join("run.json"), &serde_json::to_vec_pretty(&run)?)?;
     Ok((dir, cfg, run, task_cfg))
+}
+
+/// The learner's and the task's configuration a new run of `opts` gets: the defaults, the
+/// config file, the overrides, the iteration and budget overrides, then `tweak`; validated.
+fn resolve<C: LearnerConfig>(
+    opts: &TrainOptions,
+    algo: Algo,
+    tweak: impl FnOnce(&mut C),
+) -> Result<(C, LocomotionConfig)> {
+    let mut cfg = match &opts.config {
+        Some(p) => crate::overlay::overlay_file(&C::default(), p)?,
+        None => C::default(),
+    };
+    if let Some((source, text)) = &opts.overrides {
+        cfg = crate::overlay::overlay(&cfg, text, source)?;
+    }
+    if let Some(n) = opts.iterations {
+        *cfg.iterations_mut() = n;
+    }
+    if let Some(b) = opts.budget {
+        *cfg.budget_mut() = b;
+    }
+    tweak(&mut cfg);
+    let source = opts.config.as_ref().map_or_else(|| "the defaults".to_string(), |p| format!("'{}'", p.display()));
+    cfg.check().with_context(|| format!("in {source} (the configuration of --algo {algo})"))?;
+    // The task must exist before a folder is made for it.
+    let mut task_cfg = LocomotionConfig::preset(&opts.task, opts.seed)?;
+    if let Some(p) = &opts.task_config {
+        task_cfg = crate::overlay::overlay_file(&task_cfg, p)?;
+    }
+    Ok((cfg, task_cfg))
+}
+
+/// The configuration files a new run of `opts` would write, without writing anything:
+/// `config.toml` (the learner's) and `task.toml`, as TOML values. `guro experiment` compares
+/// them with those of a run folder before it resumes it.
+///
+/// # Errors
+/// As [`train`] for a bad configuration or task.
+pub fn resolved_config(opts: &TrainOptions) -> Result<(toml::Value, toml::Value)> {
+    fn values<C: LearnerConfig>(c: &C, t: &LocomotionConfig) -> Result<(toml::Value, toml::Value)> {
+        Ok((
+            toml::Value::try_from(c).context("cannot serialise the config")?,
+            toml::Value::try_from(t).context("cannot serialise the task config")?,
+        ))
+    }
+    check_optimizer(opts, opts.algo)?;
+    match opts.algo {
+        Algo::Guro => {
+            let (c, t) = resolve::<TrainConfig>(opts, opts.algo, |c| guro_tweak(opts, c))?;
+            values(&c, &t)
+        }
+        Algo::Sac => {
+            let (c, t) = resolve::<crate::baselines::sac::SacConfig>(opts, opts.algo, |_| {})?;
+            values(&c, &t)
+        }
+        Algo::Trpo => {
+            let (c, t) = resolve::<crate::baselines::trpo::TrpoConfig>(opts, opts.algo, |_| {})?;
+            values(&c, &t)
+        }
+    }
+}
+
+/// `--optimizer` is GuRO's alone.
+fn check_optimizer(opts: &TrainOptions, algo: Algo) -> Result<()> {
+    if algo != Algo::Guro && opts.optimizer.is_some() && opts.resume.is_none() {
+        bail!("--optimizer chooses GuRO's update rule; --algo {algo} has its own (see its configuration)");
+    }
+    Ok(())
+}
+
+/// GuRO's `--optimizer` override.
+fn guro_tweak(opts: &TrainOptions, c: &mut TrainConfig) {
+    if let Some(k) = opts.optimizer {
+        c.optimizer = k;
+    }
 }
 
 /// `run.json` of the run folder `dir` (to resume it).
@@ -342,23 +422,9 @@ fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
 pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) -> Result<TrainSummary> {
     let resumed = opts.resume.as_deref().map(read_run_file).transpose()?;
     let algo = resumed.as_ref().map_or(opts.algo, |r| r.algo);
-    if algo != Algo::Guro && opts.optimizer.is_some() && opts.resume.is_none() {
-        bail!("--optimizer chooses GuRO's update rule; --algo {algo} has its own (see its configuration)");
-    }
+    check_optimizer(opts, algo)?;
     match algo {
-        Algo::Guro => start(
-            opts,
-            algo,
-            resumed,
-            Trainer::new,
-            |c: &mut TrainConfig| {
-                if let Some(k) = opts.optimizer {
-                    c.optimizer = k;
-                }
-            },
-            stop,
-            monitor,
-        ),
+        Algo::Guro => start(opts, algo, resumed, Trainer::new, |c: &mut TrainConfig| guro_tweak(opts, c), stop, monitor),
         Algo::Sac => start(opts, algo, resumed, crate::baselines::sac::Sac::new, |_| {}, stop, monitor),
         Algo::Trpo => start(opts, algo, resumed, crate::baselines::trpo::Trpo::new, |_| {}, stop, monitor),
     }
@@ -389,16 +455,81 @@ fn start<C: LearnerConfig, A: Algorithm>(
     let banner = format!("guro train: {algo} ({}) on task {}, seed {}", cfg.label(), task.name(), run.seed);
     let mut learner = make(cfg, task.clone(), run.seed);
     let resume = opts.resume.is_some();
+    // a run is finished while its summary is there: gone the moment it continues
+    let summary_path = dir.join(SUMMARY_FILE);
+    match std::fs::remove_file(&summary_path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(guro_log::ContextError::new(format!("cannot remove '{}'", summary_path.display()), e).into());
+        }
+        _ => {}
+    }
     let mut summary = run_loop(&mut learner, &dir, &settings, resume, task.as_ref(), &meta, &banner, stop, monitor)?;
     summary.algo = algo;
+    if !summary.interrupted {
+        write_atomic(&summary_path, &serde_json::to_vec_pretty(&summary)?)?;
+    }
     Ok(summary)
 }
 
+/// What may end a run before its iteration count: a number of environment (control) steps
+/// or of seconds of training wall time, whichever comes first (0: no limit). The iteration
+/// that reaches it is the run's last: it evaluates and checkpoints as the last one does, and
+/// a run never stops inside an iteration, so it ends at or a little past its budget
+/// (the run's `env_steps` say exactly where). Equal `env_steps` budgets are how an experiment
+/// compares learners whose iterations differ in size (`guro experiment`).
+///
+/// ```
+/// use guro_train::{Budget, Progress};
+/// let budget = Budget { env_steps: 1000, ..Budget::default() };
+/// let mut p = Progress::default();
+/// p.env_steps = 999;
+/// assert!(!budget.is_spent(&p, 0.0));
+/// p.env_steps = 1000;
+/// assert!(budget.is_spent(&p, 0.0));
+/// assert!(!Budget::default().is_spent(&p, 1e9)); // no limit
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Budget {
+    /// Environment (control) steps, the `env_steps` of [`Progress`]; 0: no limit.
+    pub env_steps: u64,
+    /// Training wall time in seconds, resumed sessions included (not reproducible from a
+    /// seed, unlike `env_steps`); 0: no limit.
+    pub wall_s: f64,
+}
+
+impl Budget {
+    /// Whether the run has spent its budget after `progress`, with `running_s` seconds of the
+    /// current iteration not yet in `progress`'s wall time.
+    #[must_use]
+    pub fn is_spent(&self, progress: &Progress, running_s: f64) -> bool {
+        (self.env_steps > 0 && progress.env_steps >= self.env_steps)
+            || (self.wall_s > 0.0 && progress.timers.wall_s + running_s >= self.wall_s)
+    }
+
+    /// Whether iteration `k` (just collected, `progress` counting it) is the run's last: it
+    /// reaches `iterations`, or the budget.
+    #[must_use]
+    pub fn is_final(&self, k: usize, iterations: usize, progress: &Progress, running_s: f64) -> bool {
+        k >= iterations || self.is_spent(progress, running_s)
+    }
+
+    /// Checks the values, naming the first bad key under `prefix` (`budget`, `run.budget`).
+    ///
+    /// # Errors
+    /// A negative or non-finite `wall_s`.
+    pub fn validate(&self, prefix: &str) -> Result<(), crate::ConfigError> {
+        crate::config::named(&format!("{prefix}.wall_s"), self.wall_s, guro_sim::check::non_negative(self.wall_s))
+    }
+}
+
 /// The schedule of a run: how long, how often to checkpoint, how much to log.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSettings {
     /// Iterations to reach.
     pub iterations: usize,
+    /// What may end the run before `iterations`.
+    pub budget: Budget,
     /// Checkpoint every this many iterations (and after the last, on an improved evaluation
     /// and on a stop).
     pub checkpoint_every: usize,
@@ -471,7 +602,8 @@ pub fn run_loop<A: Algorithm>(
     let mut last_behaviour: Option<f64> = None;
     let mut last_eval: Option<EvalSummary> = None;
     let mut interrupted = false;
-    while algorithm.progress().iteration < settings.iterations {
+    let spent = |a: &A| a.progress().iteration >= settings.iterations || settings.budget.is_spent(a.progress(), 0.0);
+    while !spent(algorithm) {
         let mut clock = algorithm.progress().log_clock_ns;
         let k = algorithm.progress().iteration + 1;
         let eval_log = EvalLog {
@@ -494,7 +626,7 @@ pub fn run_loop<A: Algorithm>(
         write_atomic(&csv_path, format!("{}\n{}\n", table.header(), rows.join("\n")).as_bytes())?;
         let eval = record.evaluation();
         let improved = eval.is_some_and(|e| algorithm.progress().best_eval_return == Some(e.mean_return));
-        if k.is_multiple_of(settings.checkpoint_every) || k == settings.iterations || improved {
+        if k.is_multiple_of(settings.checkpoint_every) || spent(algorithm) || improved {
             let p = save(algorithm)?;
             checkpoint::prune(dir, settings.keep_checkpoints)?;
             if improved {
@@ -547,7 +679,7 @@ pub fn run_loop<A: Algorithm>(
     } else if let Err(e) = draw_plots::<A::Record>(dir, &csv_path) {
         tracing::warn!("no plots: {}", guro_log::error_chain(&e));
     }
-    Ok(TrainSummary {
+    let summary = TrainSummary {
         run_dir: dir.display().to_string(),
         checkpoint: last_ckpt.map(|p| p.display().to_string()),
         best_checkpoint: best.map(|p| p.display().to_string()),
@@ -561,8 +693,13 @@ pub fn run_loop<A: Algorithm>(
         final_eval: last_eval,
         behaviour_mean_reward: last_behaviour,
         interrupted,
-    })
+    };
+    Ok(summary)
 }
+
+/// The file a finished run folder holds: its [`TrainSummary`], written by [`train`] when the
+/// run reaches its iterations or budget and removed when it continues.
+pub const SUMMARY_FILE: &str = "summary.json";
 
 /// `eval_return.png` and `loss.png` from `metrics.csv`.
 fn draw_plots<R: Report>(dir: &Path, csv: &Path) -> Result<()> {

@@ -1,9 +1,6 @@
 //! `guro train`: Algorithm 1 end to end (see `guro_train::algorithm`), or a baseline
 //! (`guro_train::baselines`) through the same run folder.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use anyhow::Result;
 
 use crate::cli::TrainArgs;
@@ -18,15 +15,10 @@ use guro_train::{TrainOptions, train};
 /// Bad configuration or task, unwritable run folder (before any work), corrupt checkpoint.
 pub fn run(args: &TrainArgs) -> Result<()> {
     crate::progress::init_logging();
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let _ = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            eprintln!("second Ctrl-C: exiting without saving");
-            std::process::exit(130);
-        }
-        eprintln!("Ctrl-C: finishing the current step and saving a checkpoint (Ctrl-C again to quit now)");
-    });
+    let stop = crate::progress::stop_on_ctrl_c(
+        "Ctrl-C: finishing the current step and saving a checkpoint (Ctrl-C again to quit now)",
+        "second Ctrl-C: exiting without saving",
+    );
     let opts = TrainOptions {
         task: args.task.clone().unwrap_or_default(),
         seed: args.seed,
@@ -35,6 +27,11 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         out: args.out.clone(),
         resume: args.resume.clone(),
         iterations: args.iterations.map(|n| n as usize),
+        budget: (args.env_steps.is_some() || args.wall_seconds.is_some()).then(|| guro_train::Budget {
+            env_steps: args.env_steps.unwrap_or(0),
+            wall_s: args.wall_seconds.unwrap_or(0.0),
+        }),
+        overrides: None,
         optimizer: args.optimizer,
         algo: args.algo.into(),
     };

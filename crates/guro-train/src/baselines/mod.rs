@@ -45,6 +45,9 @@ use guro_sim::EpisodeMetrics;
 pub struct RunSchedule {
     /// Iterations (each collects the algorithm's `steps_per_iteration` transitions).
     pub iterations: usize,
+    /// Stop earlier, once this many environment steps or this much wall time is spent
+    /// (`[run.budget]`; 0 is no limit, the default).
+    pub budget: crate::Budget,
     /// Length of training and evaluation episodes (simulated s; episodes also end on a fall).
     pub episode_seconds: f64,
     /// Worlds stepped in parallel.
@@ -72,6 +75,7 @@ impl Default for RunSchedule {
     fn default() -> Self {
         Self {
             iterations: 100,
+            budget: crate::Budget::default(),
             episode_seconds: 10.0,
             worlds: 1,
             eval_every: 10,
@@ -92,6 +96,7 @@ impl RunSchedule {
     /// The first invalid value.
     pub fn validate(&self) -> Result<(), ConfigError> {
         count("run.iterations", self.iterations)?;
+        self.budget.validate("run.budget")?;
         positive("run.episode_seconds", self.episode_seconds)?;
         count("run.worlds", self.worlds)?;
         count("run.eval_every", self.eval_every)?;
@@ -105,6 +110,7 @@ impl RunSchedule {
     pub fn settings(&self) -> RunSettings {
         RunSettings {
             iterations: self.iterations,
+            budget: self.budget,
             checkpoint_every: self.checkpoint_every,
             keep_checkpoints: self.keep_checkpoints,
             log_eval_episodes: self.log_eval_episodes,

@@ -300,6 +300,7 @@ impl Sac {
         if stop.load(Ordering::Relaxed) {
             return Ok(None);
         }
+        let t_iteration = Instant::now();
         let k = self.progress.iteration + 1;
         let c = self.config.clone();
         let (n, ad, od) = (c.run.worlds, self.task.act_dim(), self.task.obs_dim());
@@ -349,7 +350,8 @@ impl Sac {
             }
         }
 
-        let eval = if k.is_multiple_of(c.run.eval_every) || k == c.run.iterations {
+        let last = c.run.budget.is_final(k, c.run.iterations, &self.progress, t_iteration.elapsed().as_secs_f64());
+        let eval = if k.is_multiple_of(c.run.eval_every) || last {
             let t_eval = Instant::now();
             let episodes = self.evaluate(log)?;
             Some(self.progress.evaluated(&episodes, self.task.substeps(), t_eval.elapsed().as_secs_f64()))

@@ -1,0 +1,31 @@
+//! Helpers shared by the `guro` command's integration tests.
+#![allow(dead_code)] // each test file uses its own subset
+
+use std::path::Path;
+
+use assert_cmd::Command;
+
+/// The `guro` binary of this build.
+pub fn guro() -> Command {
+    Command::cargo_bin("guro").unwrap()
+}
+
+/// The JSON object on the last line of `out`.
+pub fn last_json(out: &[u8]) -> serde_json::Value {
+    let text = String::from_utf8_lossy(out);
+    let line = text.lines().last().expect("no output");
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
+}
+
+/// metrics.csv rows without the timing columns (wall_s, sim_s, plan_s, learn_s, eval_s).
+pub fn rows_without_timing(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let timing = ["sim_s", "plan_s", "learn_s", "eval_s", "wall_s"];
+    text.lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f.iter().zip(&header).filter(|(_, h)| !timing.contains(h)).map(|(v, _)| *v).collect::<Vec<_>>().join(",")
+        })
+        .collect()
+}
