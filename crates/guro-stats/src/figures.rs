@@ -1,6 +1,7 @@
 //! The paper's figures from run folders: per task, the evaluation metric against environment
 //! steps, mean ± sd over seeds, one line per method (Figures 2–4, left); the same against all
-//! physics steps spent (`sim_steps_total`, so the planner's cost shows); and GuRO's training
+//! physics steps spent (`sim_steps_total`, so the planner's cost shows) — both with the
+//! teacher's and the free output's level, where the runs measured them; and GuRO's training
 //! loss against iteration, one line per update rule (right).
 
 use std::collections::BTreeSet;
@@ -65,13 +66,31 @@ pub fn draw(runs: &[RunRecord], metric: &str, out: &Path) -> Result<Vec<PathBuf>
             ("env_steps", format!("{task}-{metric}.png"), "environment (control) steps"),
             ("sim_steps_total", format!("{task}-{metric}-vs-sim-steps.png"), "physics steps spent (planner included)"),
         ] {
-            let series: Vec<(&str, Vec<(f64, f64, f64)>)> = by_method
+            let mut series: Vec<(&str, Vec<(f64, f64, f64)>)> = by_method
                 .iter()
                 .map(|(m, rs)| (*m, mean_curve(&rs.iter().map(|r| r.curve(x, metric)).collect::<Vec<_>>())))
                 .filter(|s| !s.1.is_empty())
                 .collect();
             if series.is_empty() {
                 continue;
+            }
+            if metric == "eval_mean_reward" {
+                // the references as level lines across the plot, mean ± sd over seeds
+                let (lo, hi) = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+                let all: Vec<&RunRecord> = by_method.values().flatten().copied().collect();
+                for (column, name) in crate::report::REFERENCES {
+                    let mut per_seed = std::collections::BTreeMap::new();
+                    for r in &all {
+                        if let Some(v) = r.last(column) {
+                            per_seed.entry(r.seed).or_insert(v);
+                        }
+                    }
+                    if !per_seed.is_empty() {
+                        let s = Summary::of(&per_seed.values().copied().collect::<Vec<_>>());
+                        let sd = if s.sd.is_finite() { s.sd } else { 0.0 };
+                        series.push((name, vec![(lo, s.mean, sd), (hi, s.mean, sd)]));
+                    }
+                }
             }
             let p = out.join(file);
             guro_log::plot::band_chart(&p, &format!("{task}: {metric}, mean ± sd over seeds"), label, metric, &series)?;

@@ -68,7 +68,8 @@ pub struct TestRow {
     pub welch: Option<Welch>,
     /// Cohen's d (NaN when undefined).
     pub cohens_d: f64,
-    /// 95 % percentile-bootstrap interval of the mean difference (run folders only).
+    /// 95 % percentile-bootstrap interval of the mean difference (run folders of at least 2
+    /// seeds on each side only).
     pub ci95: Option<(f64, f64)>,
 }
 
@@ -94,7 +95,7 @@ pub struct StatsReport {
 }
 
 /// The reference rows' columns in GuRO's `metrics.csv` and their names in Table I.
-const REFERENCES: [(&str, &str); 2] =
+pub(crate) const REFERENCES: [(&str, &str); 2] =
     [("eval_teacher_mean_reward", "teacher (MPPI)"), ("eval_free_mean_reward", "free (zero output of the action space)")];
 
 impl StatsReport {
@@ -198,7 +199,10 @@ impl StatsReport {
         let tasks: Vec<String> = by_task(&finished).keys().map(|t| (*t).to_string()).collect();
         let samples = |c: &Cell| c.values.iter().map(|v| v.1).collect::<Vec<f64>>();
         Self::assemble(opts, tasks, methods, cells, references, notes, |a, b, seed| {
-            bootstrap_mean_difference(&samples(a), &samples(b), opts.resamples, 0.95, seed)
+            // as Welch's test: a sample of one says nothing of its spread
+            (a.values.len() >= 2 && b.values.len() >= 2)
+                .then(|| bootstrap_mean_difference(&samples(a), &samples(b), opts.resamples, 0.95, seed))
+                .flatten()
         })
     }
 
@@ -345,7 +349,7 @@ impl StatsReport {
             let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
             for t in &self.tests {
                 let (tt, df, p) = t.welch.map_or(("–".into(), "–".into(), "–".into()), |w| {
-                    (format!("{:.2}", w.t), format!("{:.1}", w.df), format!("{:.3}", w.p))
+                    (format!("{:.2}", w.t), format!("{:.1}", w.df), if w.p < 0.001 { format!("{:.0e}", w.p) } else { format!("{:.3}", w.p) })
                 });
                 let ci = t.ci95.map_or("–".into(), |(lo, hi)| format!("[{}, {}]", num(lo), num(hi)));
                 let d = if t.cohens_d.is_finite() { format!("{:.2}", t.cohens_d) } else { "–".into() };
