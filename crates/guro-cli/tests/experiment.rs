@@ -52,7 +52,8 @@ fn plan_prints_one_command_per_run() {
     // the paper's design and the small one are valid specs
     for f in ["paper.toml", "small.toml"] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments").join(f);
-        let v = last_json(&guro().args(["experiment", "plan", "--json"]).arg(&p).assert().success().get_output().stdout);
+        let v =
+            last_json(&guro().args(["experiment", "plan", "--json"]).arg(&p).assert().success().get_output().stdout);
         assert!(!v["runs"].as_array().unwrap().is_empty());
     }
 }
@@ -90,7 +91,14 @@ fn a_killed_run_resumes_exactly_and_finished_runs_are_not_redone() {
 
     // the same command for all: one skipped, one resumed, two started (two at a time)
     let v = last_json(
-        &guro().args(["experiment", "run"]).arg(&s).args(["--jobs", "2", "--json"]).assert().success().get_output().stdout,
+        &guro()
+            .args(["experiment", "run"])
+            .arg(&s)
+            .args(["--jobs", "2", "--json"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
     );
     let states: Vec<(String, String)> = v["runs"]
         .as_array()
@@ -108,7 +116,9 @@ fn a_killed_run_resumes_exactly_and_finished_runs_are_not_redone() {
     }
     assert_eq!(std::fs::read(done.join("summary.json")).unwrap(), summary, "a finished run was redone");
     assert_eq!(std::fs::metadata(done.join("summary.json")).unwrap().modified().unwrap(), modified);
-    assert!(std::fs::read_to_string(out.join("ours/seed-1/console.log")).unwrap().contains("flat/ours/seed-1: finished"));
+    assert!(
+        std::fs::read_to_string(out.join("ours/seed-1/console.log")).unwrap().contains("flat/ours/seed-1: finished")
+    );
 
     // the killed and resumed run equals a straight one
     let straight = spec(tmp.path(), "straight.toml", "straight", 400, "");
@@ -128,7 +138,16 @@ fn a_killed_run_resumes_exactly_and_finished_runs_are_not_redone() {
     // guro stats reads the folders: both methods, both seeds, tests of ours against trpo
     let report = tmp.path().join("report");
     let v = last_json(
-        &guro().arg("stats").arg(tmp.path().join("runs")).arg("--out").arg(&report).arg("--json").assert().success().get_output().stdout,
+        &guro()
+            .arg("stats")
+            .arg(tmp.path().join("runs"))
+            .arg("--out")
+            .arg(&report)
+            .arg("--json")
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
     );
     assert_eq!(v["baseline"], "ours");
     assert_eq!(v["methods"], serde_json::json!(["ours", "trpo"]));
@@ -137,12 +156,21 @@ fn a_killed_run_resumes_exactly_and_finished_runs_are_not_redone() {
     assert_eq!(v["tests"][0]["other"], "trpo");
     // the teacher and free references come from GuRO's runs
     assert_eq!(v["references"].as_array().unwrap().len(), 2, "{v}");
-    for f in ["table.md", "table.csv", "tests.csv", "stats.json", "flat-eval_mean_reward.png", "flat-training-loss.png"] {
+    for f in ["table.md", "table.csv", "tests.csv", "stats.json", "flat-eval_mean_reward.png", "flat-training-loss.png"]
+    {
         assert!(report.join(f).is_file(), "{f}");
     }
     // its CSV reads back as published summaries, giving the same tests (no bootstrap)
     let again = last_json(
-        &guro().arg("stats").arg("--summary").arg(report.join("table.csv")).args(["--baseline", "ours", "--json"]).assert().success().get_output().stdout,
+        &guro()
+            .arg("stats")
+            .arg("--summary")
+            .arg(report.join("table.csv"))
+            .args(["--baseline", "ours", "--json"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
     );
     let t = |v: &serde_json::Value| v["tests"][0]["welch"]["t"].as_f64();
     assert_eq!(t(&again), t(&v));
@@ -156,8 +184,14 @@ fn bad_specs_are_named() {
         ("out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'guro'\nconfg = 'x'", "confg"),
         ("out = 'x'\ntasks = ['moon']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'guro'", "moon"),
         ("out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a/b'\nalgo = 'sac'", "a/b"),
-        ("out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'sac'\noptimizer = 'adam'", "--optimizer"),
-        ("out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'sac'\n[method.set]\nrun.wrld = 2", "run.wrld"),
+        (
+            "out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'sac'\noptimizer = 'adam'",
+            "--optimizer",
+        ),
+        (
+            "out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'sac'\n[method.set]\nrun.wrld = 2",
+            "run.wrld",
+        ),
         (
             "out = 'x'\ntasks = ['flat']\nseeds = [0]\n[[method]]\nname = 'a'\nalgo = 'sac'\n[[method]]\nname = 'b'\nalgo = 'trpo'\n[method.set]\nrun.eval_episodes = 3",
             "evaluated differently",
@@ -168,9 +202,24 @@ fn bad_specs_are_named() {
         let err = String::from_utf8_lossy(&err);
         assert!(err.contains(expect) && err.contains("bad.toml") && !err.contains("panicked"), "{expect}: {err}");
     }
-    let err = guro().args(["experiment", "run"]).arg(tmp.path().join("none.toml")).assert().failure().get_output().stderr.clone();
+    let err = guro()
+        .args(["experiment", "run"])
+        .arg(tmp.path().join("none.toml"))
+        .assert()
+        .failure()
+        .get_output()
+        .stderr
+        .clone();
     assert!(String::from_utf8_lossy(&err).contains("none.toml"));
     let s = spec(tmp.path(), "e.toml", "runs", 40, "");
-    let err = guro().args(["experiment", "run"]).arg(&s).args(["--only", "flat/x/seed-0"]).assert().failure().get_output().stderr.clone();
+    let err = guro()
+        .args(["experiment", "run"])
+        .arg(&s)
+        .args(["--only", "flat/x/seed-0"])
+        .assert()
+        .failure()
+        .get_output()
+        .stderr
+        .clone();
     assert!(String::from_utf8_lossy(&err).contains("no run 'flat/x/seed-0'"));
 }

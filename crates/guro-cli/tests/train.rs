@@ -201,7 +201,18 @@ fn a_budget_ends_the_run_with_an_evaluation_and_a_summary() {
     let tmp = tempfile::tempdir().unwrap();
     // smoke: 10 env steps an iteration, evaluations every 2; 25 steps end it after iteration 3
     let dir = tmp.path().join("budget");
-    let v = train(&["--task", "flat", "--config", SMOKE, "--iterations", "100", "--env-steps", "25", "--out", dir.to_str().unwrap()]);
+    let v = train(&[
+        "--task",
+        "flat",
+        "--config",
+        SMOKE,
+        "--iterations",
+        "100",
+        "--env-steps",
+        "25",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert_eq!((v["iterations"].as_u64(), v["env_steps"].as_u64()), (Some(3), Some(30)), "{v}");
     assert!(v["final_eval"].is_object(), "the last iteration evaluates: {v}");
     assert!(dir.join("checkpoints/iter-000003").is_dir());
@@ -214,7 +225,18 @@ fn a_budget_ends_the_run_with_an_evaluation_and_a_summary() {
     let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["iterations"], 5);
     // a wall-time budget shorter than one iteration stops after the first
-    let v = train(&["--task", "flat", "--config", SMOKE, "--iterations", "100", "--wall-seconds", "0.000001", "--out", tmp.path().join("w").to_str().unwrap()]);
+    let v = train(&[
+        "--task",
+        "flat",
+        "--config",
+        SMOKE,
+        "--iterations",
+        "100",
+        "--wall-seconds",
+        "0.000001",
+        "--out",
+        tmp.path().join("w").to_str().unwrap(),
+    ]);
     assert_eq!(v["iterations"].as_u64(), Some(1), "{v}");
     assert!(v["final_eval"].is_object(), "{v}");
 }

@@ -80,11 +80,8 @@ fn chart(
         tracing::warn!("no TrueType font found (looked for {}): '{}' has no labels", FONTS.join(", "), path.display());
     }
     let sd = |s: f64| if bands && s.is_finite() { s } else { 0.0 };
-    let pts: Vec<(f64, f64, f64)> = series
-        .iter()
-        .flat_map(|s| s.1.iter().copied())
-        .filter(|p| p.0.is_finite() && p.1.is_finite())
-        .collect();
+    let pts: Vec<(f64, f64, f64)> =
+        series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
     if pts.is_empty() {
         crate::bail!("nothing to plot in '{}'", path.display());
     }
@@ -122,9 +119,8 @@ fn chart(
                 outline.extend(line.iter().rev().map(|p| (p.0, p.1 - sd(p.2))));
                 chart.draw_series(std::iter::once(Polygon::new(outline, color.mix(0.18).filled())))?;
             }
-            let drawn = chart.draw_series(
-                LineSeries::new(line.iter().map(|p| (p.0, p.1)), color.stroke_width(2)).point_size(3),
-            )?;
+            let drawn = chart
+                .draw_series(LineSeries::new(line.iter().map(|p| (p.0, p.1)), color.stroke_width(2)).point_size(3))?;
             if text && !name.is_empty() {
                 drawn
                     .label(*name)

@@ -11,7 +11,7 @@ use guro_train::Algo;
 
 use crate::compare::Summary;
 use crate::error::Result;
-use crate::runs::{RunRecord, by_task};
+use crate::runs::{RunRecord, by_task, per_seed};
 
 /// Curves of several seeds on a common x: at every x of any seed inside the range all seeds
 /// cover, each seed's value interpolated linearly; returns (x, mean, sd). One seed gives its
@@ -76,15 +76,13 @@ pub fn draw(runs: &[RunRecord], metric: &str, out: &Path) -> Result<Vec<PathBuf>
             }
             if metric == "eval_mean_reward" {
                 // the references as level lines across the plot, mean ± sd over seeds
-                let (lo, hi) = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+                let (lo, hi) = series
+                    .iter()
+                    .flat_map(|s| s.1.iter().map(|p| p.0))
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
                 let all: Vec<&RunRecord> = by_method.values().flatten().copied().collect();
                 for (column, name) in crate::report::REFERENCES {
-                    let mut per_seed = std::collections::BTreeMap::new();
-                    for r in &all {
-                        if let Some(v) = r.last(column) {
-                            per_seed.entry(r.seed).or_insert(v);
-                        }
-                    }
+                    let per_seed = per_seed(&all, column);
                     if !per_seed.is_empty() {
                         let s = Summary::of(&per_seed.values().copied().collect::<Vec<_>>());
                         let sd = if s.sd.is_finite() { s.sd } else { 0.0 };

@@ -2,7 +2,7 @@
 //! teacher and the free output as reference rows) and the chosen method against every other
 //! (Welch's t, Cohen's d, bootstrap interval), in Markdown, CSV and JSON.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::compare::{Summary, Welch, bootstrap_mean_difference, cohens_d, welch};
 use crate::error::{Result, StatsError};
-use crate::runs::{RunRecord, by_task, check_comparable};
+use crate::runs::{RunRecord, by_task, check_comparable, per_seed};
 
 /// The method compared against the others when none is named and it is present.
 pub const DEFAULT_BASELINE: &str = "ours-riemannian";
@@ -95,8 +95,10 @@ pub struct StatsReport {
 }
 
 /// The reference rows' columns in GuRO's `metrics.csv` and their names in Table I.
-pub(crate) const REFERENCES: [(&str, &str); 2] =
-    [("eval_teacher_mean_reward", "teacher (MPPI)"), ("eval_free_mean_reward", "free (zero output of the action space)")];
+pub(crate) const REFERENCES: [(&str, &str); 2] = [
+    ("eval_teacher_mean_reward", "teacher (MPPI)"),
+    ("eval_free_mean_reward", "free (zero output of the action space)"),
+];
 
 impl StatsReport {
     /// Compares finished runs: each run's last value of the metric, grouped by task and method.
@@ -174,12 +176,7 @@ impl StatsReport {
             }
             if opts.metric == "eval_mean_reward" {
                 for (column, name) in REFERENCES {
-                    let mut per_seed: BTreeMap<u64, f64> = BTreeMap::new();
-                    for r in &all {
-                        if let Some(v) = r.last(column) {
-                            per_seed.entry(r.seed).or_insert(v);
-                        }
-                    }
+                    let per_seed = per_seed(&all, column);
                     if per_seed.is_empty() {
                         continue;
                     }
@@ -215,7 +212,8 @@ impl StatsReport {
     pub fn from_summary_csv(path: &Path, opts: &StatsOptions) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| StatsError::io(path, e))?;
         let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-        let header: Vec<String> = lines.next().unwrap_or_default().split(',').map(|h| h.trim().to_lowercase()).collect();
+        let header: Vec<String> =
+            lines.next().unwrap_or_default().split(',').map(|h| h.trim().to_lowercase()).collect();
         let col = |name: &str| {
             header.iter().position(|h| h == name).ok_or_else(|| {
                 StatsError::msg(format!("'{}' has no column '{name}' (expected method,task,mean,sd,n)", path.display()))
@@ -272,7 +270,10 @@ impl StatsReport {
         let baseline = match &opts.baseline {
             Some(b) if methods.contains(b) => b.clone(),
             Some(b) => {
-                return Err(StatsError::msg(format!("--baseline '{b}' is not one of the methods: {}", methods.join(", "))));
+                return Err(StatsError::msg(format!(
+                    "--baseline '{b}' is not one of the methods: {}",
+                    methods.join(", ")
+                )));
             }
             None => methods.iter().find(|m| *m == DEFAULT_BASELINE).unwrap_or(&methods[0]).clone(),
         };
@@ -314,7 +315,11 @@ impl StatsReport {
     #[must_use]
     pub fn markdown(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "Table I — `{}`, mean ± sd over seeds (n), each run's last value; **best** per task (higher is better)\n", self.metric);
+        let _ = writeln!(
+            s,
+            "Table I — `{}`, mean ± sd over seeds (n), each run's last value; **best** per task (higher is better)\n",
+            self.metric
+        );
         let _ = writeln!(s, "| method | {} |", self.tasks.join(" | "));
         let _ = writeln!(s, "|---|{}", "---|".repeat(self.tasks.len()));
         let row = |s: &mut String, name: &str, reference: bool| {
@@ -349,11 +354,21 @@ impl StatsReport {
             let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
             for t in &self.tests {
                 let (tt, df, p) = t.welch.map_or(("–".into(), "–".into(), "–".into()), |w| {
-                    (format!("{:.2}", w.t), format!("{:.1}", w.df), if w.p < 0.001 { format!("{:.0e}", w.p) } else { format!("{:.3}", w.p) })
+                    (
+                        format!("{:.2}", w.t),
+                        format!("{:.1}", w.df),
+                        if w.p < 0.001 { format!("{:.0e}", w.p) } else { format!("{:.3}", w.p) },
+                    )
                 });
                 let ci = t.ci95.map_or("–".into(), |(lo, hi)| format!("[{}, {}]", num(lo), num(hi)));
                 let d = if t.cohens_d.is_finite() { format!("{:.2}", t.cohens_d) } else { "–".into() };
-                let _ = writeln!(s, "| {} | {} | {} | {tt} | {df} | {p} | {d} | {ci} |", t.task, t.other, num(t.mean_difference));
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {tt} | {df} | {p} | {d} | {ci} |",
+                    t.task,
+                    t.other,
+                    num(t.mean_difference)
+                );
             }
         }
         for n in &self.notes {
@@ -367,7 +382,11 @@ impl StatsReport {
     pub fn table_csv(&self) -> String {
         let mut s = String::from("method,task,mean,sd,n,best,reference\n");
         for c in self.cells.iter().chain(&self.references) {
-            let _ = writeln!(s, "{},{},{},{},{},{},{}", c.method, c.task, c.summary.mean, c.summary.sd, c.summary.n, c.best, c.reference);
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{}",
+                c.method, c.task, c.summary.mean, c.summary.sd, c.summary.n, c.best, c.reference
+            );
         }
         s
     }

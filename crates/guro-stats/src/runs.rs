@@ -228,6 +228,19 @@ pub fn check_comparable(runs: &[&RunRecord]) -> Result<()> {
     Ok(())
 }
 
+/// One value per seed of `column`'s last value among `runs` (the first run of each seed that
+/// has it): how a reference measured alike by several runs of a seed is counted once.
+#[must_use]
+pub fn per_seed(runs: &[&RunRecord], column: &str) -> BTreeMap<u64, f64> {
+    let mut m = BTreeMap::new();
+    for r in runs {
+        if let Some(v) = r.last(column) {
+            m.entry(r.seed).or_insert(v);
+        }
+    }
+    m
+}
+
 /// The runs grouped by task, then method (both sorted).
 #[must_use]
 pub fn by_task(runs: &[RunRecord]) -> BTreeMap<&str, BTreeMap<&str, Vec<&RunRecord>>> {

@@ -8,7 +8,16 @@ use guro_stats::{StatsOptions, StatsReport, find_runs};
 
 /// A run folder with `finals` as its evaluations' mean reward per step (one row each).
 #[allow(clippy::too_many_arguments)]
-fn fake_run(root: &Path, task: &str, method: &str, algo: &str, seed: u64, finals: &[f64], friction: f64, finished: bool) {
+fn fake_run(
+    root: &Path,
+    task: &str,
+    method: &str,
+    algo: &str,
+    seed: u64,
+    finals: &[f64],
+    friction: f64,
+    finished: bool,
+) {
     let dir = root.join(task).join(method).join(format!("seed-{seed}"));
     std::fs::create_dir_all(&dir).unwrap();
     let w = |f: &str, t: String| std::fs::write(dir.join(f), t).unwrap();
@@ -21,7 +30,9 @@ fn fake_run(root: &Path, task: &str, method: &str, algo: &str, seed: u64, finals
     };
     w("config.toml", config.into());
     w("task.toml", format!("name = \"{task}\"\n[terrain]\nfriction = {friction:?}\nseed = {seed}\n"));
-    let mut csv = String::from("iteration,env_steps,sim_steps_total,loss,eval_mean_reward,eval_free_mean_reward,eval_teacher_mean_reward\n");
+    let mut csv = String::from(
+        "iteration,env_steps,sim_steps_total,loss,eval_mean_reward,eval_free_mean_reward,eval_teacher_mean_reward\n",
+    );
     for (i, v) in finals.iter().enumerate() {
         let refs = if algo == "guro" { format!("{},{}", -1.0 - seed as f64 * 0.1, -0.2) } else { ",".into() };
         csv += &format!("{},{},{},{},{v},{refs}\n", i + 1, (i + 1) * 50, (i + 1) * 5000, 1.0 / (i + 1) as f64);
@@ -107,7 +118,8 @@ fn runs_that_differ_in_more_than_method_and_seed_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     experiment(tmp.path());
     let runs = find_runs(&[tmp.path().to_path_buf()]).unwrap();
-    let err = StatsReport::from_runs(&runs, &StatsOptions { metric: "nope".into(), ..StatsOptions::default() }).unwrap_err();
+    let err =
+        StatsReport::from_runs(&runs, &StatsOptions { metric: "nope".into(), ..StatsOptions::default() }).unwrap_err();
     assert!(err.to_string().contains("'nope'"));
     let err = StatsReport::from_runs(&runs, &StatsOptions { baseline: Some("x".into()), ..StatsOptions::default() })
         .unwrap_err()

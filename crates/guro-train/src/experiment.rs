@@ -212,7 +212,8 @@ impl Experiment {
     /// Unreadable or malformed file, unknown keys, an unknown task, duplicate or unsafe
     /// names, duplicate seeds, a bad method configuration — each naming the spec file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the experiment '{}'", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the experiment '{}'", path.display()))?;
         let mut spec: ExperimentSpec =
             toml::from_str(&text).with_context(|| format!("'{}' is not a valid experiment spec", path.display()))?;
         let parent = path.parent().unwrap_or(Path::new(""));
@@ -258,7 +259,9 @@ impl Experiment {
         for t in &s.tasks {
             guro_sim::LocomotionConfig::preset(t, 0)?;
         }
-        for (what, keys) in [("task_config", s.task_config.keys().collect::<Vec<_>>()), ("budget.task", s.budget.task.keys().collect())] {
+        for (what, keys) in
+            [("task_config", s.task_config.keys().collect::<Vec<_>>()), ("budget.task", s.budget.task.keys().collect())]
+        {
             if let Some(k) = keys.iter().find(|k| !tasks.contains(k.as_str())) {
                 bail!("[{what}] names task '{k}', which is not in tasks = {:?}", s.tasks);
             }
@@ -270,8 +273,8 @@ impl Experiment {
         // would refuse to compare them, after the runs)
         let mut first: Option<(String, [Option<toml::Value>; 2])> = None;
         for run in self.runs().iter().filter(|r| r.seed == s.seeds[0]) {
-            let (config, _) =
-                resolved_config(&run.options).with_context(|| format!("method '{}' on task '{}'", run.method, run.task))?;
+            let (config, _) = resolved_config(&run.options)
+                .with_context(|| format!("method '{}' on task '{}'", run.method, run.task))?;
             let pick = |k: &str| config.get(k).or_else(|| config.get("run").and_then(|r| r.get(k))).cloned();
             let eval = [pick("episode_seconds"), pick("eval_episodes")];
             match &first {
@@ -307,7 +310,10 @@ impl Experiment {
                 for m in &s.methods {
                     let dir = s.out.join(task).join(&m.name).join(format!("seed-{seed}"));
                     let overrides = m.set.as_ref().map(|t| {
-                        (format!("[method.set] of '{}' in '{}'", m.name, self.path.display()), toml::to_string(t).unwrap_or_default())
+                        (
+                            format!("[method.set] of '{}' in '{}'", m.name, self.path.display()),
+                            toml::to_string(t).unwrap_or_default(),
+                        )
                     });
                     let options = TrainOptions {
                         task: task.clone(),
@@ -362,16 +368,15 @@ impl Experiment {
         let summary = run.dir.join(SUMMARY_FILE);
         if summary.is_file() {
             let bytes = std::fs::read(&summary).with_context(|| format!("cannot read '{}'", summary.display()))?;
-            let s: TrainSummary = serde_json::from_slice(&bytes)
-                .with_context(|| format!("'{}' is not a valid run summary (remove it to resume the run)", summary.display()))?;
+            let s: TrainSummary = serde_json::from_slice(&bytes).with_context(|| {
+                format!("'{}' is not a valid run summary (remove it to resume the run)", summary.display())
+            })?;
             return Ok(RunState::Finished(Box::new(s)));
         }
         match crate::checkpoint::latest(&run.dir) {
             Ok(ckpt) if run.dir.join("config.toml").is_file() => {
-                let iteration = ckpt
-                    .file_name()
-                    .and_then(|n| n.to_str()?.strip_prefix("iter-")?.parse().ok())
-                    .unwrap_or(0);
+                let iteration =
+                    ckpt.file_name().and_then(|n| n.to_str()?.strip_prefix("iter-")?.parse().ok()).unwrap_or(0);
                 Ok(RunState::Stopped { iteration })
             }
             _ => Ok(RunState::New),
@@ -399,7 +404,8 @@ impl Experiment {
             },
             RunState::New => run.options.clone(),
         };
-        std::fs::create_dir_all(&run.dir).with_context(|| format!("cannot create the run folder '{}'", run.dir.display()))?;
+        std::fs::create_dir_all(&run.dir)
+            .with_context(|| format!("cannot create the run folder '{}'", run.dir.display()))?;
         let tag = ExperimentTag { experiment: self.spec.name.clone(), method: run.method.clone() };
         write_atomic(&run.dir.join(TAG_FILE), &serde_json::to_vec_pretty(&tag)?)?;
         let summary = Box::new(train(&opts, stop, monitor)?);
@@ -415,7 +421,8 @@ impl Experiment {
         for (file, want) in [("config.toml", config), ("task.toml", task)] {
             let p = run.dir.join(file);
             let text = std::fs::read_to_string(&p).with_context(|| format!("cannot read '{}'", p.display()))?;
-            let have: toml::Value = toml::from_str(&text).with_context(|| format!("'{}' is not valid TOML", p.display()))?;
+            let have: toml::Value =
+                toml::from_str(&text).with_context(|| format!("'{}' is not valid TOML", p.display()))?;
             if let Some(d) = crate::overlay::difference(&have, &want) {
                 bail!(
                     "'{}' was made with another configuration than '{}' now gives run {} ({file}: {d}); remove the folder to rerun it, or give the experiment another `out`",

@@ -52,5 +52,8 @@ pub use error::{Result, TrainError};
 pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, References, evaluate, evaluate_controller, learning_fraction};
 pub use learner::{Algorithm, Report};
 pub use overlay::{overlay, overlay_file};
-pub use run::{Algo, Budget, LearnerConfig, Monitor, RunFile, RunSettings, SUMMARY_FILE, TrainOptions, TrainSummary, resolved_config, run_loop, train};
+pub use run::{
+    Algo, Budget, LearnerConfig, Monitor, RunFile, RunSettings, SUMMARY_FILE, TrainOptions, TrainSummary,
+    resolved_config, run_loop, train,
+};
 pub use task::{build_task, robot_source};

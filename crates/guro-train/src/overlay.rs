@@ -101,7 +101,11 @@ pub fn difference(a: &toml::Value, b: &toml::Value) -> Option<Difference> {
         }
         (a != b).then(|| {
             let show = |v: Option<&toml::Value>| v.map_or_else(|| "-".to_string(), toml::Value::to_string);
-            Difference { key: if path.is_empty() { "(the whole file)".into() } else { path.into() }, left: show(a), right: show(b) }
+            Difference {
+                key: if path.is_empty() { "(the whole file)".into() } else { path.into() },
+                left: show(a),
+                right: show(b),
+            }
         })
     }
     walk(Some(a), Some(b), "")

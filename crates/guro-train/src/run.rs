@@ -424,7 +424,9 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
     let algo = resumed.as_ref().map_or(opts.algo, |r| r.algo);
     check_optimizer(opts, algo)?;
     match algo {
-        Algo::Guro => start(opts, algo, resumed, Trainer::new, |c: &mut TrainConfig| guro_tweak(opts, c), stop, monitor),
+        Algo::Guro => {
+            start(opts, algo, resumed, Trainer::new, |c: &mut TrainConfig| guro_tweak(opts, c), stop, monitor)
+        }
         Algo::Sac => start(opts, algo, resumed, crate::baselines::sac::Sac::new, |_| {}, stop, monitor),
         Algo::Trpo => start(opts, algo, resumed, crate::baselines::trpo::Trpo::new, |_| {}, stop, monitor),
     }
@@ -602,8 +604,15 @@ pub fn run_loop<A: Algorithm>(
     let mut last_behaviour: Option<f64> = None;
     let mut last_eval: Option<EvalSummary> = None;
     let mut interrupted = false;
-    let spent = |a: &A| a.progress().iteration >= settings.iterations || settings.budget.is_spent(a.progress(), 0.0);
-    while !spent(algorithm) {
+    // The run ends after the iteration the algorithm ran as its last (`Budget::is_final`):
+    // the one reaching `iterations`, or the budget with its evaluation. A wall-time budget
+    // spent only during an iteration's evaluation or checkpoint ends the run one iteration
+    // later, when the algorithm sees it spent and evaluates.
+    let done = |a: &A, evaluated: bool| {
+        a.progress().iteration >= settings.iterations || (evaluated && settings.budget.is_spent(a.progress(), 0.0))
+    };
+    let mut finished = done(algorithm, true);
+    while !finished {
         let mut clock = algorithm.progress().log_clock_ns;
         let k = algorithm.progress().iteration + 1;
         let eval_log = EvalLog {
@@ -625,8 +634,9 @@ pub fn run_loop<A: Algorithm>(
         rows.push(table.row(&record)?);
         write_atomic(&csv_path, format!("{}\n{}\n", table.header(), rows.join("\n")).as_bytes())?;
         let eval = record.evaluation();
+        finished = done(algorithm, eval.is_some());
         let improved = eval.is_some_and(|e| algorithm.progress().best_eval_return == Some(e.mean_return));
-        if k.is_multiple_of(settings.checkpoint_every) || spent(algorithm) || improved {
+        if k.is_multiple_of(settings.checkpoint_every) || finished || improved {
             let p = save(algorithm)?;
             checkpoint::prune(dir, settings.keep_checkpoints)?;
             if improved {
@@ -679,7 +689,7 @@ pub fn run_loop<A: Algorithm>(
     } else if let Err(e) = draw_plots::<A::Record>(dir, &csv_path) {
         tracing::warn!("no plots: {}", guro_log::error_chain(&e));
     }
-    let summary = TrainSummary {
+    Ok(TrainSummary {
         run_dir: dir.display().to_string(),
         checkpoint: last_ckpt.map(|p| p.display().to_string()),
         best_checkpoint: best.map(|p| p.display().to_string()),
@@ -693,8 +703,7 @@ pub fn run_loop<A: Algorithm>(
         final_eval: last_eval,
         behaviour_mean_reward: last_behaviour,
         interrupted,
-    };
-    Ok(summary)
+    })
 }
 
 /// The file a finished run folder holds: its [`TrainSummary`], written by [`train`] when the

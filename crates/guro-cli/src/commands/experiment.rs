@@ -32,6 +32,20 @@ struct RunLine {
     env_steps: Option<u64>,
 }
 
+impl RunLine {
+    /// The line of `run` in `state`, with its summary's figures when it has one.
+    fn of(run: &PlannedRun, state: &str, s: Option<&guro_train::TrainSummary>) -> Self {
+        Self {
+            id: run.id.clone(),
+            dir: run.dir.display().to_string(),
+            state: state.into(),
+            command: None,
+            final_eval_mean_reward: s.and_then(|s| s.final_eval.map(|e| e.mean_reward)),
+            env_steps: s.map(|s| s.env_steps),
+        }
+    }
+}
+
 fn state_name(s: &RunState) -> &'static str {
     match s {
         RunState::New => "new",
@@ -72,17 +86,14 @@ pub fn plan(args: &ExperimentPlanArgs) -> Result<()> {
         if writeln!(stdout, "{command}").is_err() {
             return Ok(()); // the reader went away (e.g. `| head`)
         }
-        lines.push(RunLine {
-            id: run.id,
-            dir: run.dir.display().to_string(),
-            state: state_name(&state).into(),
-            command: Some(command),
-            final_eval_mean_reward: None,
-            env_steps: None,
-        });
+        lines.push(RunLine { command: Some(command), ..RunLine::of(&run, state_name(&state), None) });
     }
     if args.json {
-        let _ = writeln!(stdout, "{}", serde_json::to_string(&serde_json::json!({ "experiment": exp.spec.name, "runs": lines }))?);
+        let _ = writeln!(
+            stdout,
+            "{}",
+            serde_json::to_string(&serde_json::json!({ "experiment": exp.spec.name, "runs": lines }))?
+        );
     }
     Ok(())
 }
@@ -98,11 +109,7 @@ pub fn run(args: &ExperimentRunArgs) -> Result<()> {
         "Ctrl-C: the running runs save a checkpoint and stop; run the same command again to continue",
         "second Ctrl-C: exiting now",
     );
-    if args.only.is_empty() {
-        run_all(&exp, args, &stop)
-    } else {
-        run_here(&exp, args, &stop)
-    }
+    if args.only.is_empty() { run_all(&exp, args, &stop) } else { run_here(&exp, args, &stop) }
 }
 
 /// `--only`: the named runs, one after another, in this process.
@@ -124,14 +131,7 @@ fn run_here(exp: &Experiment, args: &ExperimentRunArgs, stop: &AtomicBool) -> Re
             s.env_steps,
             s.final_eval.map_or(String::new(), |e| format!(", final eval mean reward {:.4}", e.mean_reward))
         );
-        lines.push(RunLine {
-            id: run.id.clone(),
-            dir: run.dir.display().to_string(),
-            state: state.into(),
-            command: None,
-            final_eval_mean_reward: s.final_eval.map(|e| e.mean_reward),
-            env_steps: Some(s.env_steps),
-        });
+        lines.push(RunLine::of(run, state, Some(&s)));
         if state == "interrupted" {
             break;
         }
@@ -154,7 +154,7 @@ fn run_all(exp: &Experiment, args: &ExperimentRunArgs, stop: &AtomicBool) -> Res
         match state {
             RunState::Finished(s) => {
                 finished += 1;
-                lines.push(done_line(&run, "skipped", Some(&s)));
+                lines.push(RunLine::of(&run, "skipped", Some(&s)));
             }
             RunState::Stopped { .. } => {
                 stopped += 1;
@@ -233,16 +233,16 @@ fn run_all(exp: &Experiment, args: &ExperimentRunArgs, stop: &AtomicBool) -> Res
                         s.env_steps,
                         s.final_eval.map_or("-".into(), |e| format!("{:.4}", e.mean_reward))
                     );
-                    lines.push(done_line(&run, "finished", Some(&s)));
+                    lines.push(RunLine::of(&run, "finished", Some(&s)));
                 }
-                _ if stop.load(Ordering::Relaxed) => lines.push(done_line(&run, "interrupted", None)),
+                _ if stop.load(Ordering::Relaxed) => lines.push(RunLine::of(&run, "interrupted", None)),
                 _ => {
                     tracing::error!(
                         "{}: failed ({status}) after {secs:.0} s; see {}",
                         run.id,
                         run.dir.join("console.log").display()
                     );
-                    lines.push(done_line(&run, "failed", None));
+                    lines.push(RunLine::of(&run, "failed", None));
                     failed.push(run.id);
                 }
             }
@@ -260,20 +260,13 @@ fn run_all(exp: &Experiment, args: &ExperimentRunArgs, stop: &AtomicBool) -> Res
     );
     report::emit(&human, &serde_json::json!({ "experiment": exp.spec.name, "runs": lines }), args.json)?;
     if !failed.is_empty() {
-        bail!("{} of the runs failed: {} (their console.log says why; run the same command again to retry them)", failed.len(), failed.join(", "));
+        bail!(
+            "{} of the runs failed: {} (their console.log says why; run the same command again to retry them)",
+            failed.len(),
+            failed.join(", ")
+        );
     }
     Ok(())
-}
-
-fn done_line(run: &PlannedRun, state: &str, s: Option<&guro_train::TrainSummary>) -> RunLine {
-    RunLine {
-        id: run.id.clone(),
-        dir: run.dir.display().to_string(),
-        state: state.into(),
-        command: None,
-        final_eval_mean_reward: s.and_then(|s| s.final_eval.map(|e| e.mean_reward)),
-        env_steps: s.map(|s| s.env_steps),
-    }
 }
 
 /// `.running` in a run folder while a process works on it, holding its pid: a second

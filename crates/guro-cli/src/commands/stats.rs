@@ -52,10 +52,7 @@ pub fn run(args: &StatsArgs) -> Result<()> {
     let human = if written.is_empty() {
         md
     } else {
-        format!(
-            "{md}\nwrote {}",
-            written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
-        )
+        format!("{md}\nwrote {}", written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))
     };
     report::emit(&human, &report, args.json)
 }
