@@ -38,6 +38,9 @@ pub enum Command {
     /// Compare the runs of an experiment (or published summaries): Table I, Welch's t,
     /// Cohen's d, bootstrap intervals and learning-curve figures.
     Stats(StatsArgs),
+    /// What an MCAP log holds (also one whose writer was killed: read up to its last complete
+    /// chunk), and whether its control steps replay exactly.
+    Inspect(InspectArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -114,6 +117,21 @@ pub struct StatsArgs {
     /// Seed of the bootstrap.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `guro inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// The log (`train.mcap`, or the `--log` file of `guro sim`, `mpc` or `eval`).
+    #[arg(value_name = "F.mcap")]
+    pub log: PathBuf,
+    /// Also replay every logged control step through MuJoCo from the attached model and
+    /// check each state bit for bit.
+    #[arg(long)]
+    pub replay: bool,
     /// Print a JSON object as the last line of stdout.
     #[arg(long)]
     pub json: bool,

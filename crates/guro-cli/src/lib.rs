@@ -42,6 +42,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Experiment(ExperimentCommand::Run(a)) => commands::experiment::run(&a),
         Command::Experiment(ExperimentCommand::Plan(a)) => commands::experiment::plan(&a),
         Command::Stats(a) => commands::stats::run(&a),
+        Command::Inspect(a) => commands::inspect::run(&a),
         Command::Bench(BenchCommand::Sim(a)) => commands::bench_sim::run(&a),
         Command::Bench(BenchCommand::Mpc(a)) => commands::bench_mpc::run(&a),
         Command::Bench(BenchCommand::InclineMap(a)) => commands::bench_incline::run(&a),

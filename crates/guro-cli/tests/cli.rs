@@ -2,9 +2,9 @@
 
 use assert_cmd::Command;
 
-fn guro() -> Command {
-    Command::cargo_bin("guro").unwrap()
-}
+mod common;
+
+use common::{guro, last_json};
 
 /// Runs `guro ARGS`, expects success, returns the last stdout line as JSON.
 fn run_json(args: &[&str]) -> serde_json::Value {
@@ -14,12 +14,6 @@ fn run_json(args: &[&str]) -> serde_json::Value {
 /// Runs `cmd`, expects failure, returns stderr.
 fn stderr_of_failure(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&cmd.assert().failure().get_output().stderr).to_string()
-}
-
-fn last_json(out: &[u8]) -> serde_json::Value {
-    let text = String::from_utf8_lossy(out);
-    let line = text.lines().last().expect("no output");
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
 }
 
 #[test]
@@ -187,10 +181,48 @@ fn mpc_json_has_the_episode_metrics_and_timing() {
     assert_eq!(v["samples"], 8);
     assert_eq!(v["length"], 5);
     // the log has the plan topic
-    let bytes = std::fs::read(&log).unwrap();
-    let topics: std::collections::BTreeSet<String> =
-        mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
+    let read = guro_log::LogFile::read(&log).unwrap();
+    assert_eq!(read.damage, None);
+    let topics: std::collections::BTreeSet<&str> = read.messages.iter().map(|m| m.topic.as_str()).collect();
     assert!(topics.contains("/mpc/plan") && topics.contains("/sim/state") && topics.contains("/scene"), "{topics:?}");
+}
+
+/// A long `guro mpc --log` killed with SIGKILL mid-episode leaves a log that reads and
+/// replays up to its last complete chunk.
+#[test]
+fn a_killed_mpc_log_reads_and_replays_up_to_its_last_chunk() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("mpc.mcap");
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("guro"))
+        // the feedforward trot alone: it walks without falling, so the episode runs on
+        .args(["mpc", "--task", "flat", "--seconds", "600", "--samples", "1", "--noise", "0", "--log"])
+        .arg(&log)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // wait for a chunk past the header: at least one control step on disk
+    let t0 = std::time::Instant::now();
+    while guro_log::LogFile::read(&log).map_or(0, |l| l.topic("/sim/state").count()) < 2 {
+        assert!(t0.elapsed().as_secs() < 300, "no chunk was written");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let status = std::process::Command::new("sh").args(["-c", &format!("kill -KILL {}", child.id())]).status().unwrap();
+    assert!(status.success());
+    assert!(!child.wait().unwrap().success());
+    let out = guro().args(["inspect", "--replay", "--json"]).arg(&log).assert().success().get_output().clone();
+    let v = last_json(&out.stdout);
+    assert_eq!(v["complete"], false, "{v}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("incomplete"), "a warning says so");
+    let steps = v["topics"]["/sim/state"].as_u64().unwrap();
+    assert_eq!(v["replayed_steps"].as_u64(), Some(steps - 1), "{v}");
+    assert_eq!(v["topics"]["/mpc/plan"].as_u64(), Some(steps));
+    assert!(v["attachments"]["model.mjb"].as_u64().unwrap() > 0);
+    let err = String::from_utf8_lossy(
+        &guro().args(["inspect"]).arg(dir.path()).assert().failure().get_output().stderr.clone(),
+    )
+    .to_string();
+    assert!(err.contains("cannot read the log") && !err.contains("panicked"), "{err}");
 }
 
 #[test]

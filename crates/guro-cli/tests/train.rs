@@ -6,6 +6,7 @@ use std::path::Path;
 mod common;
 
 use common::{guro, last_json, rows_without_timing};
+use guro_log::LogFile;
 
 const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/smoke.toml");
 
@@ -17,24 +18,26 @@ fn failure(args: &[&str]) -> String {
     String::from_utf8_lossy(&guro().args(args).assert().failure().get_output().stderr).to_string()
 }
 
-/// Count of messages per topic in an MCAP file.
+/// Count of messages per topic in a finished MCAP file.
 fn topics(path: &Path) -> std::collections::BTreeMap<String, usize> {
-    let bytes = std::fs::read(path).unwrap();
+    let log = LogFile::read(path).unwrap();
+    assert_eq!(log.damage, None, "{}", path.display());
     let mut out = std::collections::BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        *out.entry(m.unwrap().channel.topic.clone()).or_insert(0) += 1;
+    for m in log.messages {
+        *out.entry(m.topic).or_insert(0) += 1;
     }
     out
 }
 
+fn iterations_of(log: &LogFile) -> Vec<u64> {
+    log.topic("/train/scalars").map(|m| m.json().unwrap()["iteration"].as_u64().unwrap()).collect()
+}
+
+/// The iterations of `/train/scalars` in a finished MCAP file.
 fn scalars_iterations(path: &Path) -> Vec<u64> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(Result::unwrap)
-        .filter(|m| m.channel.topic == "/train/scalars")
-        .map(|m| serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["iteration"].as_u64().unwrap())
-        .collect()
+    let log = LogFile::read(path).unwrap();
+    assert_eq!(log.damage, None, "{}", path.display());
+    iterations_of(&log)
 }
 
 #[test]
@@ -330,28 +333,39 @@ fn eval_reports_the_dt_alone_and_names_a_corrupt_checkpoint() {
     assert!(err.contains("config.toml"), "{err}");
 }
 
-#[test]
-fn ctrl_c_leaves_a_resumable_checkpoint() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("run");
-    let bin = assert_cmd::cargo::cargo_bin("guro");
-    let child = std::process::Command::new(bin)
-        .args(["train", "--task", "flat", "--config", SMOKE, "--iterations", "100000", "--json", "--out"])
-        .arg(&dir)
+/// Starts `guro train ARGS OUT` and sends it `signal` once `OUT/metrics.csv` has `rows` rows.
+fn train_until(args: &[&str], out: &Path, rows: usize, signal: &str) -> std::process::Child {
+    let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("guro"))
+        .arg("train")
+        .args(args)
+        .arg(out)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // wait until a few iterations are on disk, then send SIGINT as a terminal's Ctrl-C does
-    let csv = dir.join("metrics.csv");
+    let csv = out.join("metrics.csv");
     let t0 = std::time::Instant::now();
-    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 3 {
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < rows + 1 {
         assert!(t0.elapsed().as_secs() < 120, "no progress");
-        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::thread::sleep(std::time::Duration::from_millis(10));
     }
     // the shell's builtin `kill` (no procps needed)
-    let status = std::process::Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().unwrap();
+    let status =
+        std::process::Command::new("sh").args(["-c", &format!("kill -{signal} {}", child.id())]).status().unwrap();
     assert!(status.success());
+    child
+}
+
+#[test]
+fn ctrl_c_leaves_a_resumable_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let child = train_until(
+        &["--task", "flat", "--config", SMOKE, "--iterations", "100000", "--json", "--out"],
+        &dir,
+        2,
+        "INT", // as a terminal's Ctrl-C does
+    );
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v = last_json(&out.stdout);
@@ -362,6 +376,39 @@ fn ctrl_c_leaves_a_resumable_checkpoint() {
     assert_eq!(scalars_iterations(&dir.join("train.mcap")), (1..=done).collect::<Vec<_>>());
     let v = train(&["--resume", dir.to_str().unwrap(), "--iterations", &(done + 1).to_string()]);
     assert_eq!(v["iterations"].as_u64(), Some(done + 1));
+}
+
+/// Power cuts, OOM kills and pre-emption are hard kills: what the log held at the kill is
+/// kept, and the resumed run's log holds every iteration once.
+#[test]
+fn a_run_killed_with_sigkill_keeps_its_log_and_resumes_into_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (straight, killed) = (tmp.path().join("straight"), tmp.path().join("killed"));
+    let args = ["--task", "flat", "--config", SMOKE, "--iterations", "12", "--seed", "3", "--out"];
+    train(&[&args[..], &[straight.to_str().unwrap()]].concat());
+    let child = train_until(&args, &killed, 4, "KILL");
+    assert!(!child.wait_with_output().unwrap().status.success());
+    let csv = killed.join("metrics.csv");
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count() as u64 - 1;
+    assert!(rows < 12, "the run ended before the kill");
+
+    // the killed log reads, unfinished, up to at least the last iteration in metrics.csv
+    let log = LogFile::read(&killed.join("train.mcap")).unwrap();
+    assert!(log.damage.as_deref().is_some_and(|d| d.contains("incomplete")), "{:?}", log.damage);
+    let logged = iterations_of(&log);
+    assert!(logged.len() as u64 >= rows && logged == (1..=logged.len() as u64).collect::<Vec<_>>(), "{logged:?}");
+    assert!(log.replay().unwrap() > 0, "the evaluation episodes before the kill replay");
+
+    let v = train(&["--resume", killed.to_str().unwrap()]);
+    assert_eq!(v["iterations"], 12);
+    let log = LogFile::read(&killed.join("train.mcap")).unwrap();
+    assert_eq!(log.damage, None);
+    assert_eq!(iterations_of(&log), (1..=12).collect::<Vec<_>>(), "every iteration once");
+    let straight_log = LogFile::read(&straight.join("train.mcap")).unwrap();
+    let episodes = |l: &LogFile| l.topic("/episode").map(|m| m.json().unwrap()).collect::<Vec<_>>();
+    assert_eq!(episodes(&log), episodes(&straight_log), "the same evaluation episodes, once each");
+    assert_eq!(log.replay().unwrap(), straight_log.replay().unwrap());
+    assert_eq!(rows_without_timing(&killed), rows_without_timing(&straight));
 }
 
 #[test]

@@ -4,6 +4,8 @@
 //!   MuJoCo (the compiled model is attached): `/sim/state`, `/tf`, `/scene`, `/episode`,
 //!   `/log` and any extra JSON topic such as `/train/scalars`.
 //! - [`EpisodeLog`]: a run log as an observer of [`guro_sim::run_episode`].
+//! - [`LogFile`]: a run log read back, up to its last complete chunk when its writer was
+//!   killed; [`RunLog::resume`] continues such a log.
 //! - [`atomic`]: files written to a temporary sibling and renamed, so a crash never leaves a
 //!   half-written file.
 //! - [`plot`]: PNG line charts (learning curves); [`CsvTable`]: CSV columns from a record struct.
@@ -32,6 +34,7 @@ pub mod atomic;
 mod error;
 mod observer;
 pub mod plot;
+mod read;
 mod scene;
 pub mod schemas;
 mod table;
@@ -40,5 +43,6 @@ mod writer;
 pub use atomic::{commit_atomic, open_atomic, write_atomic};
 pub use error::{Cause, Context, ContextError, LogError, Result, error_chain};
 pub use observer::EpisodeLog;
+pub use read::{LogFile, LogMessage};
 pub use table::CsvTable;
-pub use writer::{Level, RunLog, RunMeta, ns};
+pub use writer::{Level, Recovery, RunLog, RunMeta, ns};

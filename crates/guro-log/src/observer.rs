@@ -7,7 +7,7 @@ use crate::writer::{Level, RunLog};
 
 /// Logs one episode into a [`RunLog`] while it runs: `/sim/state` and `/tf` at every control
 /// step, then the final state, `/episode` (the metrics with `extra` merged in) and a `/log`
-/// line at the end.
+/// line at the end, and flushes the log ([`RunLog::flush`]) so the episode survives a kill.
 ///
 /// # Example
 /// ```
@@ -68,6 +68,7 @@ impl<C: ?Sized> Observer<C> for EpisodeLog<'_> {
         self.log.episode(t_ns, self.episode, metrics, self.extra.clone())?;
         let level = if metrics.fell { Level::Warning } else { Level::Info };
         self.log.log(t_ns, level, &format!("episode {} ended: {metrics:?}", self.episode))?;
+        self.log.flush()?;
         self.end_ns = Some(t_ns);
         Ok(())
     }

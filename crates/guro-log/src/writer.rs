@@ -17,8 +17,18 @@
 //! mjSTATE_INTEGRATION)`, `ctrl ← m₀.ctrl`, `mj_step` × `substeps` gives m₁.qpos / m₁.qvel bit
 //! for bit (JSON numbers are written in shortest round-trip form).
 //!
-//! The file is written under a temporary name beside the target and renamed by
-//! [`RunLog::finish`], so a crashed run never leaves a truncated log at the target path.
+//! # What survives a kill
+//!
+//! The file is written in place, as a sequence of zstd-compressed chunks, each written whole:
+//! [`RunLog::create`] prepares the header (metadata, attachments, scene) under a temporary
+//! name and moves it onto the target only once it is complete, then every message goes to the
+//! target. [`RunLog::flush`] ends the current chunk and syncs it to disk; an episode
+//! ([`EpisodeLog`](crate::EpisodeLog)) flushes at its end, a training run after every
+//! iteration, and a chunk also ends by itself at 1 MiB of messages. A writer killed at any
+//! moment (SIGKILL, OOM, power cut) leaves a file that [`LogFile::read`](crate::LogFile::read)
+//! and the other MCAP readers read up to its last complete chunk; [`RunLog::finish`] (or an
+//! error that drops the log) writes the summary section that makes it a complete, indexed file.
+//! [`RunLog::resume`] continues a killed run's log.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -27,6 +37,7 @@ use std::path::{Path, PathBuf};
 
 use crate::atomic::{commit_atomic, open_atomic};
 use crate::error::{Context, Result};
+use crate::read::LogFile;
 use crate::scene::scene_entities;
 use crate::schemas;
 use guro_sim::mujoco_rs::prelude::*;
@@ -67,10 +78,24 @@ struct Channels {
     log: u16,
 }
 
+/// What [`RunLog::resume`] carried over from the earlier log.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Recovery {
+    /// Messages copied (those before the resume time).
+    pub kept: usize,
+    /// Messages left out: written at or after the resume time, by work that is run again.
+    pub dropped: usize,
+    /// Why the earlier log ended early ([`LogFile::damage`]), if it did.
+    pub damage: Option<String>,
+}
+
 /// An MCAP log being written.
 pub struct RunLog {
     writer: Option<mcap::Writer<BufWriter<File>>>,
-    tmp: PathBuf,
+    /// A second handle on the file, to sync it to disk.
+    file: File,
+    /// The temporary file while the header is prepared; `None` once the log is at `path`.
+    tmp: Option<PathBuf>,
     path: PathBuf,
     ch: Channels,
     extra: BTreeMap<String, u16>,
@@ -97,11 +122,75 @@ pub fn ns(seconds: f64) -> u64 {
 
 impl RunLog {
     /// Creates a log at `path` for a run of `task` and writes the metadata, attachments and the
-    /// scene. Fails (naming the path) before anything else when the path cannot be written.
+    /// scene; from then on the log is at `path` and grows there (see the module documentation).
+    /// Fails (naming the path) before anything else when the path cannot be written; an earlier
+    /// file at `path` is replaced only once the new header is complete.
     ///
     /// # Errors
     /// I/O and MCAP errors, with the path in the message.
     pub fn create(path: &Path, task: &dyn Task, meta: &RunMeta) -> Result<Self> {
+        let mut log = Self::prepare(path, task, meta)?;
+        log.publish()?;
+        Ok(log)
+    }
+
+    /// Continues the log of a run that restarts at log time `resume_ns` (e.g. from a
+    /// checkpoint): a new log at `path` holds the earlier file's messages before `resume_ns`
+    /// (as much of it as [`LogFile::read`] recovers; none when there is no earlier file), and
+    /// the run writes on after them. Messages at or after `resume_ns` came from work that is
+    /// done again, and are left out so nothing appears twice. The earlier file is replaced only
+    /// once the carried messages are on disk.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_log::{Level, LogFile, RunLog, RunMeta};
+    ///
+    /// let task = guro_sim::make_task("flat", 0)?;
+    /// let dir = tempfile::tempdir()?;
+    /// let path = dir.path().join("train.mcap");
+    /// let meta = RunMeta { command: "example".into(), task: "flat".into(), seed: 0, config: serde_json::json!({}) };
+    /// let mut log = RunLog::create(&path, task.as_ref(), &meta)?;
+    /// for t in 0..4 {
+    ///     log.log(t, Level::Info, &format!("iteration {t}"))?;
+    ///     log.flush()?;
+    /// }
+    /// std::mem::forget(log); // killed; the last checkpoint was at log time 2
+    ///
+    /// let (mut log, recovery) = RunLog::resume(&path, task.as_ref(), &meta, 2)?;
+    /// assert_eq!((recovery.kept, recovery.dropped), (2, 2));
+    /// for t in 2..4 {
+    ///     log.log(t, Level::Info, &format!("iteration {t}"))?;
+    /// }
+    /// log.finish()?;
+    /// let read = LogFile::read(&path)?;
+    /// assert_eq!((read.topic("/log").count(), read.damage), (4, None));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// Those of [`RunLog::create`], and an earlier file that is not an MCAP file.
+    pub fn resume(path: &Path, task: &dyn Task, meta: &RunMeta, resume_ns: u64) -> Result<(Self, Recovery)> {
+        let mut log = Self::prepare(path, task, meta)?;
+        let mut recovery = Recovery::default();
+        if path.exists() {
+            let old = LogFile::read(path)?;
+            recovery.damage = old.damage;
+            for m in old.messages {
+                // the scene is the header's, written anew
+                if m.log_time >= resume_ns || (m.topic == "/scene" && m.log_time == 0) {
+                    recovery.dropped += usize::from(m.log_time >= resume_ns);
+                    continue;
+                }
+                log.copy_message(&m.topic, m.schema, m.log_time, &m.data)?;
+                recovery.kept += 1;
+            }
+        }
+        log.publish()?;
+        Ok((log, recovery))
+    }
+
+    /// A log whose header is written to a temporary file beside `path` (see [`RunLog::publish`]).
+    fn prepare(path: &Path, task: &dyn Task, meta: &RunMeta) -> Result<Self> {
         let (tmp, file) = open_atomic(path)?;
         let result = Self::start(path, tmp.clone(), file, task, meta);
         if result.is_err() {
@@ -110,11 +199,27 @@ impl RunLog {
         result
     }
 
+    /// Flushes what was written so far and moves the temporary file onto the target path.
+    fn publish(&mut self) -> Result<()> {
+        self.flush()?;
+        if let Some(tmp) = self.tmp.take()
+            && let Err(e) = commit_atomic(&tmp, &self.path)
+        {
+            self.tmp = Some(tmp);
+            return Err(e.into());
+        }
+        Ok(())
+    }
+
     fn start(path: &Path, tmp: PathBuf, file: File, task: &dyn Task, meta: &RunMeta) -> Result<Self> {
+        // chunks are assembled in memory and written whole (no seeking back into a chunk), so
+        // a killed writer leaves complete chunks followed by at most one partial record
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .disable_seeking(true)
             .profile("")
             .library(format!("guro-rs {}", env!("CARGO_PKG_VERSION")));
+        let sync = file.try_clone().with_context(|| format!("cannot write '{}'", path.display()))?;
         let mut writer = mcap::Writer::with_options(BufWriter::new(file), opts)
             .with_context(|| format!("cannot start the MCAP log '{}'", path.display()))?;
         let mut add = |topic: &str, schema: &str, schema_json: &Value| -> Result<u16> {
@@ -141,7 +246,8 @@ impl RunLog {
             .collect();
         let mut log = Self {
             writer: Some(writer),
-            tmp,
+            file: sync,
+            tmp: Some(tmp),
             path: path.to_path_buf(),
             ch,
             extra: BTreeMap::new(),
@@ -405,18 +511,37 @@ impl RunLog {
         self.write_raw(self.ch.log, t_ns, &msg)
     }
 
-    /// Finishes the file (summary, indexes) and moves it to its target path.
+    /// Ends the current chunk and syncs the file to disk: everything written so far survives
+    /// a kill of the process or a power cut.
+    ///
+    /// # Errors
+    /// I/O and MCAP errors, naming the path.
+    pub fn flush(&mut self) -> Result<()> {
+        let what = format!("cannot write the MCAP log '{}'", self.path.display());
+        self.w().flush().context(what.clone())?;
+        self.file.sync_data().context(what)?;
+        Ok(())
+    }
+
+    /// Finishes the file (summary section and indexes) and syncs it; returns its path.
     ///
     /// # Errors
     /// I/O and MCAP errors, naming the path.
     pub fn finish(mut self) -> Result<PathBuf> {
+        self.end()?;
+        Ok(self.path.clone())
+    }
+
+    fn end(&mut self) -> Result<()> {
         let mut writer = self.writer.take().context("log already finished")?;
         let what = || format!("cannot finish the MCAP log '{}'", self.path.display());
         writer.finish().with_context(what)?;
-        let file = writer.into_inner().into_inner().map_err(|e| e.into_error()).with_context(what)?;
-        file.sync_all().with_context(what)?;
-        commit_atomic(&self.tmp, &self.path)?;
-        Ok(self.path.clone())
+        writer.into_inner().into_inner().map_err(|e| e.into_error()).with_context(what)?;
+        self.file.sync_all().with_context(what)?;
+        if let Some(tmp) = self.tmp.take() {
+            commit_atomic(&tmp, &self.path)?;
+        }
+        Ok(())
     }
 
     fn w(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
@@ -425,11 +550,19 @@ impl RunLog {
 }
 
 impl Drop for RunLog {
-    /// A log that was never finished (an error or a panic mid-run) is removed, so no
-    /// half-written file is left behind.
+    /// A log dropped unfinished (an error or a panic mid-run) is finished as it stands, so it
+    /// keeps what was logged up to the failure; one whose header never reached its target
+    /// path is removed.
     fn drop(&mut self) {
-        if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
+        match self.tmp.take() {
+            Some(tmp) => {
+                self.writer = None;
+                let _ = std::fs::remove_file(tmp);
+            }
+            None if self.writer.is_some() => {
+                let _ = self.end();
+            }
+            None => {}
         }
     }
 }

@@ -398,21 +398,6 @@ fn written_by(dir: &Path, run: &RunFile, e: guro_log::ContextError) -> crate::Tr
     }
 }
 
-/// Copies the messages of an earlier log up to `until_ns` into `log` (on resume), so the run
-/// keeps one log whose iterations agree with `metrics.csv`.
-fn carry_log(old: &Path, log: &mut RunLog, until_ns: u64) -> Result<()> {
-    let Ok(bytes) = std::fs::read(old) else { return Ok(()) };
-    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("cannot read '{}'", old.display()))? {
-        let m = m.with_context(|| format!("cannot read '{}'", old.display()))?;
-        if m.log_time >= until_ns || (m.channel.topic == "/scene" && m.log_time == 0) {
-            continue;
-        }
-        let schema = m.channel.schema.as_ref().map(|s| (s.name.clone(), s.data.to_vec()));
-        log.copy_message(&m.channel.topic, schema, m.log_time, &m.data)?;
-    }
-    Ok(())
-}
-
 /// Runs (or resumes) a training run of `opts.algo` (a resumed run keeps its own). Raising
 /// `stop` (e.g. on Ctrl-C) ends it after the step in progress with a checkpoint; `monitor` is
 /// told of every iteration.
@@ -589,10 +574,23 @@ pub fn run_loop<A: Algorithm>(
         }
     }
     let log_path = dir.join("train.mcap");
-    let mut log = RunLog::create(&log_path, task, meta)?;
-    if resume {
-        carry_log(&log_path, &mut log, algorithm.progress().log_clock_ns)?;
-    }
+    let mut log = if resume {
+        // the log keeps what was recorded before the checkpoint, once; what came after it is
+        // run again
+        let (log, recovery) = RunLog::resume(&log_path, task, meta, algorithm.progress().log_clock_ns)?;
+        if let Some(damage) = &recovery.damage {
+            tracing::warn!("{}: {damage}", log_path.display());
+        }
+        tracing::info!(
+            "{}: kept {} messages from before the checkpoint, left out {} from after it",
+            log_path.display(),
+            recovery.kept,
+            recovery.dropped
+        );
+        log
+    } else {
+        RunLog::create(&log_path, task, meta)?
+    };
     log.log(algorithm.progress().log_clock_ns, Level::Info, banner)?;
 
     monitor.start(settings.iterations, algorithm.progress().iteration);
@@ -630,6 +628,7 @@ pub fn run_loop<A: Algorithm>(
         algorithm.progress_mut().timers.wall_s += in_iteration;
         record.set_timers(algorithm.progress().timers);
         log.write("/train/scalars", clock, &serde_json::to_value(&record)?)?;
+        log.flush()?; // the iteration's log survives a kill from here on
         algorithm.progress_mut().log_clock_ns = clock + 1_000_000;
         rows.push(table.row(&record)?);
         write_atomic(&csv_path, format!("{}\n{}\n", table.header(), rows.join("\n")).as_bytes())?;

@@ -7,6 +7,7 @@ pub mod bench_optim;
 pub mod bench_sim;
 pub mod eval;
 pub mod experiment;
+pub mod inspect;
 pub mod mpc;
 pub mod sim;
 pub mod stats;
