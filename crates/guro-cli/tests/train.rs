@@ -399,8 +399,13 @@ fn a_run_killed_with_sigkill_keeps_its_log_and_resumes_into_one() {
     assert!(logged.len() as u64 >= rows && logged == (1..=logged.len() as u64).collect::<Vec<_>>(), "{logged:?}");
     assert!(log.replay().unwrap() > 0, "the evaluation episodes before the kill replay");
 
+    // a temporary file of a writer killed before its rename (pid 4194304 is above Linux's
+    // pid_max, so never alive) is cleaned up by the resume
+    let stale = killed.join(".metrics.csv.4194304.tmp");
+    std::fs::write(&stale, "half a file").unwrap();
     let v = train(&["--resume", killed.to_str().unwrap()]);
     assert_eq!(v["iterations"], 12);
+    assert!(!stale.exists());
     let log = LogFile::read(&killed.join("train.mcap")).unwrap();
     assert_eq!(log.damage, None);
     assert_eq!(iterations_of(&log), (1..=12).collect::<Vec<_>>(), "every iteration once");

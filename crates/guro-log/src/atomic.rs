@@ -31,6 +31,43 @@ pub fn open_atomic(path: &Path) -> Result<(PathBuf, File), ContextError> {
     Ok((tmp, file))
 }
 
+/// Removes the temporary files that [`open_atomic`] left in `dir` for processes that are no
+/// longer running (a writer killed before its rename); returns how many. Files of a live
+/// process are kept. Where the system has no `/proc` to ask, nothing is removed.
+///
+/// ```
+/// let dir = tempfile::tempdir()?;
+/// let (tmp, _) = guro_log::open_atomic(&dir.path().join("metrics.csv"))?;
+/// assert_eq!(guro_log::atomic::remove_stale(dir.path()), 0); // this process is alive
+/// assert!(tmp.exists());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[must_use = "the count says whether anything was cleaned up"]
+pub fn remove_stale(dir: &Path) -> usize {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return 0;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        // `.{name}.{pid}.tmp`
+        let Some(pid) = name
+            .strip_prefix('.')
+            .and_then(|n| n.strip_suffix(".tmp"))
+            .and_then(|n| n.rsplit_once('.'))
+            .and_then(|(_, pid)| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if !proc.join(pid.to_string()).exists() && std::fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Renames a finished temporary file onto its target.
 ///
 /// # Errors

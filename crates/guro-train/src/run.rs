@@ -550,6 +550,10 @@ pub fn run_loop<A: Algorithm>(
     let mut rows: Vec<String> = Vec::new();
     let csv_path = dir.join("metrics.csv");
     if resume {
+        let stale = guro_log::atomic::remove_stale(dir);
+        if stale > 0 {
+            tracing::info!("removed {stale} temporary file(s) that a killed run left in {}", dir.display());
+        }
         match checkpoint::latest(dir) {
             Ok(ckpt) => {
                 algorithm.restore(&ckpt)?;
