@@ -45,10 +45,16 @@ pub fn line_chart(
     y_label: &str,
     series: &[(&str, Vec<(f64, f64)>)],
 ) -> Result<(), ContextError> {
-    let banded: Vec<(&str, Vec<(f64, f64, f64)>)> =
+    let banded: Vec<BandSeries> =
         series.iter().map(|(n, pts)| (*n, pts.iter().map(|&(x, y)| (x, y, 0.0)).collect())).collect();
     chart(path, title, x_label, y_label, &banded, false)
 }
+
+/// A point of a banded curve: x, the mean, and the standard deviation around it.
+pub type BandPoint = (f64, f64, f64);
+
+/// A named banded curve, as [`band_chart`] draws it.
+pub type BandSeries<'a> = (&'a str, Vec<BandPoint>);
 
 /// Draws lines with shaded bands into `path`: each series is (name, points (x, mean, sd)),
 /// drawn as its mean with the band mean ± sd shaded in the line's colour (e.g. a learning
@@ -61,7 +67,7 @@ pub fn band_chart(
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(&str, Vec<(f64, f64, f64)>)],
+    series: &[BandSeries<'_>],
 ) -> Result<(), ContextError> {
     chart(path, title, x_label, y_label, series, true)
 }
@@ -72,7 +78,7 @@ fn chart(
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(&str, Vec<(f64, f64, f64)>)],
+    series: &[BandSeries<'_>],
     bands: bool,
 ) -> Result<(), ContextError> {
     let text = font();
@@ -80,7 +86,7 @@ fn chart(
         tracing::warn!("no TrueType font found (looked for {}): '{}' has no labels", FONTS.join(", "), path.display());
     }
     let sd = |s: f64| if bands && s.is_finite() { s } else { 0.0 };
-    let pts: Vec<(f64, f64, f64)> =
+    let pts: Vec<BandPoint> =
         series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
     if pts.is_empty() {
         crate::bail!("nothing to plot in '{}'", path.display());
@@ -113,7 +119,7 @@ fn chart(
         }
         for (i, (name, s)) in series.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
-            let line: Vec<(f64, f64, f64)> = s.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            let line: Vec<BandPoint> = s.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
             if bands && line.iter().any(|p| sd(p.2) > 0.0) {
                 let mut outline: Vec<(f64, f64)> = line.iter().map(|p| (p.0, p.1 + sd(p.2))).collect();
                 outline.extend(line.iter().rev().map(|p| (p.0, p.1 - sd(p.2))));

@@ -7,6 +7,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use guro_log::plot::{BandPoint, BandSeries};
 use guro_train::Algo;
 
 use crate::compare::Summary;
@@ -25,7 +26,7 @@ use crate::runs::{RunRecord, by_task, per_seed};
 /// assert_eq!(m[1].1, 3.5); // (5 + 2) / 2
 /// ```
 #[must_use]
-pub fn mean_curve(curves: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
+pub fn mean_curve(curves: &[Vec<(f64, f64)>]) -> Vec<BandPoint> {
     let curves: Vec<&Vec<(f64, f64)>> = curves.iter().filter(|c| !c.is_empty()).collect();
     let Some(lo) = curves.iter().map(|c| c[0].0).reduce(f64::max) else { return Vec::new() };
     let hi = curves.iter().map(|c| c[c.len() - 1].0).fold(f64::INFINITY, f64::min);
@@ -66,7 +67,7 @@ pub fn draw(runs: &[RunRecord], metric: &str, out: &Path) -> Result<Vec<PathBuf>
             ("env_steps", format!("{task}-{metric}.png"), "environment (control) steps"),
             ("sim_steps_total", format!("{task}-{metric}-vs-sim-steps.png"), "physics steps spent (planner included)"),
         ] {
-            let mut series: Vec<(&str, Vec<(f64, f64, f64)>)> = by_method
+            let mut series: Vec<BandSeries> = by_method
                 .iter()
                 .map(|(m, rs)| (*m, mean_curve(&rs.iter().map(|r| r.curve(x, metric)).collect::<Vec<_>>())))
                 .filter(|s| !s.1.is_empty())
@@ -94,7 +95,7 @@ pub fn draw(runs: &[RunRecord], metric: &str, out: &Path) -> Result<Vec<PathBuf>
             guro_log::plot::band_chart(&p, &format!("{task}: {metric}, mean ± sd over seeds"), label, metric, &series)?;
             written.push(p);
         }
-        let losses: Vec<(&str, Vec<(f64, f64, f64)>)> = by_method
+        let losses: Vec<BandSeries> = by_method
             .iter()
             .filter(|(_, rs)| rs.iter().all(|r| r.algo == Algo::Guro))
             .map(|(m, rs)| (*m, mean_curve(&rs.iter().map(|r| r.curve("iteration", "loss")).collect::<Vec<_>>())))
