@@ -2,8 +2,6 @@
 //! `mcap` crate's indexed one), carries the compiled model, and replaying `/sim/state` through
 //! MuJoCo reproduces every state exactly.
 
-use std::collections::BTreeSet;
-
 use guro_cli::commands::sim::simulate;
 use guro_cli::policy::PolicyKind;
 use guro_log::{LogFile, RunLog, RunMeta};
@@ -24,9 +22,9 @@ fn replay(task_name: &str, policy: PolicyKind, seconds: f64) {
 
     let log = LogFile::read(&path).unwrap();
     assert_eq!(log.damage, None, "a finished log is complete");
-    let topics: BTreeSet<&str> = log.messages.iter().map(|m| m.topic.as_str()).collect();
+    let topics = log.topic_counts();
     for t in ["/sim/state", "/tf", "/scene", "/episode", "/log"] {
-        assert!(topics.contains(t), "missing {t}: {topics:?}");
+        assert!(topics.contains_key(t), "missing {t}: {topics:?}");
     }
     assert!(log.messages.iter().all(|m| m.json().is_ok()), "every message is JSON");
     for a in ["model.mjb", "scene.xml", "robot.xml"] {

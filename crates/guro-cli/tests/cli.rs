@@ -1,19 +1,12 @@
 //! The `guro` binary end to end: output contracts and bad input.
 
-use assert_cmd::Command;
-
 mod common;
 
-use common::{guro, last_json};
+use common::{guro, last_json, stderr_of_failure};
 
 /// Runs `guro ARGS`, expects success, returns the last stdout line as JSON.
 fn run_json(args: &[&str]) -> serde_json::Value {
     last_json(&guro().args(args).assert().success().get_output().stdout.clone())
-}
-
-/// Runs `cmd`, expects failure, returns stderr.
-fn stderr_of_failure(cmd: &mut Command) -> String {
-    String::from_utf8_lossy(&cmd.assert().failure().get_output().stderr).to_string()
 }
 
 #[test]
@@ -183,8 +176,8 @@ fn mpc_json_has_the_episode_metrics_and_timing() {
     // the log has the plan topic
     let read = guro_log::LogFile::read(&log).unwrap();
     assert_eq!(read.damage, None);
-    let topics: std::collections::BTreeSet<&str> = read.messages.iter().map(|m| m.topic.as_str()).collect();
-    assert!(topics.contains("/mpc/plan") && topics.contains("/sim/state") && topics.contains("/scene"), "{topics:?}");
+    let topics = read.topic_counts();
+    assert!(["/mpc/plan", "/sim/state", "/scene"].iter().all(|t| topics.contains_key(*t)), "{topics:?}");
 }
 
 /// A long `guro mpc --log` killed with SIGKILL mid-episode leaves a log that reads and
@@ -218,10 +211,7 @@ fn a_killed_mpc_log_reads_and_replays_up_to_its_last_chunk() {
     assert_eq!(v["replayed_steps"].as_u64(), Some(steps - 1), "{v}");
     assert_eq!(v["topics"]["/mpc/plan"].as_u64(), Some(steps));
     assert!(v["attachments"]["model.mjb"].as_u64().unwrap() > 0);
-    let err = String::from_utf8_lossy(
-        &guro().args(["inspect"]).arg(dir.path()).assert().failure().get_output().stderr.clone(),
-    )
-    .to_string();
+    let err = stderr_of_failure(guro().args(["inspect"]).arg(dir.path()));
     assert!(err.contains("cannot read the log") && !err.contains("panicked"), "{err}");
 }
 

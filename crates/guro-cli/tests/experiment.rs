@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use common::{guro, last_json, rows_without_timing};
+use common::{guro, last_json, read_json, rows_without_timing, stderr_of_failure};
 
 const CONFIGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs");
 
@@ -111,7 +111,7 @@ fn a_killed_run_resumes_exactly_and_finished_runs_are_not_redone() {
     for run in ["ours/seed-0", "ours/seed-1", "trpo/seed-0", "trpo/seed-1"] {
         let d = out.join(run);
         assert!(d.join("summary.json").is_file() && d.join("experiment.json").is_file(), "{run}");
-        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap();
+        let s = read_json(&d.join("summary.json"));
         assert!(s["env_steps"].as_u64().unwrap() >= 400, "{run}: {s}");
     }
     assert_eq!(std::fs::read(done.join("summary.json")).unwrap(), summary, "a finished run was redone");
@@ -131,8 +131,7 @@ fn a_killed_run_resumes_exactly_and_finished_runs_are_not_redone() {
 
     // a changed spec is refused, naming the key
     let changed = spec(tmp.path(), "e.toml", "runs", 400, "batch = 4");
-    let err = guro().args(["experiment", "run"]).arg(&changed).assert().failure().get_output().stderr.clone();
-    let err = String::from_utf8_lossy(&err);
+    let err = stderr_of_failure(guro().args(["experiment", "run"]).arg(&changed));
     assert!(err.contains("another configuration") && err.contains("batch"), "{err}");
 
     // guro stats reads the folders: both methods, both seeds, tests of ours against trpo
@@ -198,28 +197,12 @@ fn bad_specs_are_named() {
         ),
     ] {
         std::fs::write(&bad, text).unwrap();
-        let err = guro().args(["experiment", "run"]).arg(&bad).assert().failure().get_output().stderr.clone();
-        let err = String::from_utf8_lossy(&err);
+        let err = stderr_of_failure(guro().args(["experiment", "run"]).arg(&bad));
         assert!(err.contains(expect) && err.contains("bad.toml") && !err.contains("panicked"), "{expect}: {err}");
     }
-    let err = guro()
-        .args(["experiment", "run"])
-        .arg(tmp.path().join("none.toml"))
-        .assert()
-        .failure()
-        .get_output()
-        .stderr
-        .clone();
-    assert!(String::from_utf8_lossy(&err).contains("none.toml"));
+    let err = stderr_of_failure(guro().args(["experiment", "run"]).arg(tmp.path().join("none.toml")));
+    assert!(err.contains("none.toml"), "{err}");
     let s = spec(tmp.path(), "e.toml", "runs", 40, "");
-    let err = guro()
-        .args(["experiment", "run"])
-        .arg(&s)
-        .args(["--only", "flat/x/seed-0"])
-        .assert()
-        .failure()
-        .get_output()
-        .stderr
-        .clone();
-    assert!(String::from_utf8_lossy(&err).contains("no run 'flat/x/seed-0'"));
+    let err = stderr_of_failure(guro().args(["experiment", "run"]).arg(&s).args(["--only", "flat/x/seed-0"]));
+    assert!(err.contains("no run 'flat/x/seed-0'"), "{err}");
 }

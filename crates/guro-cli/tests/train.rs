@@ -5,7 +5,7 @@ use std::path::Path;
 
 mod common;
 
-use common::{guro, last_json, rows_without_timing};
+use common::{guro, last_json, read_json, rows_without_timing, stderr_of_failure};
 use guro_log::LogFile;
 
 const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/smoke.toml");
@@ -15,18 +15,14 @@ fn train(args: &[&str]) -> serde_json::Value {
 }
 
 fn failure(args: &[&str]) -> String {
-    String::from_utf8_lossy(&guro().args(args).assert().failure().get_output().stderr).to_string()
+    stderr_of_failure(guro().args(args))
 }
 
 /// Count of messages per topic in a finished MCAP file.
 fn topics(path: &Path) -> std::collections::BTreeMap<String, usize> {
     let log = LogFile::read(path).unwrap();
     assert_eq!(log.damage, None, "{}", path.display());
-    let mut out = std::collections::BTreeMap::new();
-    for m in log.messages {
-        *out.entry(m.topic).or_insert(0) += 1;
-    }
-    out
+    log.topic_counts()
 }
 
 fn iterations_of(log: &LogFile) -> Vec<u64> {
@@ -219,13 +215,13 @@ fn a_budget_ends_the_run_with_an_evaluation_and_a_summary() {
     assert_eq!((v["iterations"].as_u64(), v["env_steps"].as_u64()), (Some(3), Some(30)), "{v}");
     assert!(v["final_eval"].is_object(), "the last iteration evaluates: {v}");
     assert!(dir.join("checkpoints/iter-000003").is_dir());
-    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&dir.join("summary.json"));
     assert_eq!(summary["env_steps"], 30);
     assert!(std::fs::read_to_string(dir.join("config.toml")).unwrap().contains("env_steps = 25"));
     // resuming with a larger budget continues the run, and the summary is rewritten at its end
     let v = train(&["--resume", dir.to_str().unwrap(), "--env-steps", "45"]);
     assert_eq!(v["iterations"].as_u64(), Some(5), "{v}");
-    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&dir.join("summary.json"));
     assert_eq!(summary["iterations"], 5);
     // a wall-time budget shorter than one iteration stops after the first
     let v = train(&[

@@ -151,6 +151,16 @@ impl LogFile {
         )
     }
 
+    /// The number of messages on each topic.
+    #[must_use]
+    pub fn topic_counts(&self) -> BTreeMap<String, usize> {
+        let mut counts = BTreeMap::new();
+        for m in &self.messages {
+            *counts.entry(m.topic.clone()).or_insert(0) += 1;
+        }
+        counts
+    }
+
     /// The messages on `topic`, in file order.
     pub fn topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a LogMessage> + 'a {
         self.messages.iter().filter(move |m| m.topic == topic)

@@ -176,13 +176,14 @@ impl RunLog {
             let old = LogFile::read(path)?;
             recovery.damage = old.damage;
             for m in old.messages {
-                // the scene is the header's, written anew
-                if m.log_time >= resume_ns || (m.topic == "/scene" && m.log_time == 0) {
-                    recovery.dropped += usize::from(m.log_time >= resume_ns);
-                    continue;
+                if m.log_time >= resume_ns {
+                    recovery.dropped += 1;
+                } else if m.topic == "/scene" && m.log_time == 0 {
+                    // the header's scene, written anew
+                } else {
+                    log.copy_message(&m.topic, m.schema, m.log_time, &m.data)?;
+                    recovery.kept += 1;
                 }
-                log.copy_message(&m.topic, m.schema, m.log_time, &m.data)?;
-                recovery.kept += 1;
             }
         }
         log.publish()?;
@@ -517,9 +518,9 @@ impl RunLog {
     /// # Errors
     /// I/O and MCAP errors, naming the path.
     pub fn flush(&mut self) -> Result<()> {
-        let what = format!("cannot write the MCAP log '{}'", self.path.display());
-        self.w().flush().context(what.clone())?;
-        self.file.sync_data().context(what)?;
+        let what = || format!("cannot write the MCAP log '{}'", self.path.display());
+        self.writer.as_mut().context("log already finished")?.flush().with_context(what)?;
+        self.file.sync_data().with_context(what)?;
         Ok(())
     }
 
@@ -538,9 +539,6 @@ impl RunLog {
         writer.finish().with_context(what)?;
         writer.into_inner().into_inner().map_err(|e| e.into_error()).with_context(what)?;
         self.file.sync_all().with_context(what)?;
-        if let Some(tmp) = self.tmp.take() {
-            commit_atomic(&tmp, &self.path)?;
-        }
         Ok(())
     }
 

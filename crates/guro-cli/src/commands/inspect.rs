@@ -38,10 +38,6 @@ pub fn run(args: &InspectArgs) -> Result<()> {
     if let Some(d) = &log.damage {
         tracing::warn!("{}: {d}", args.log.display());
     }
-    let mut topics = BTreeMap::new();
-    for m in &log.messages {
-        *topics.entry(m.topic.clone()).or_insert(0) += 1;
-    }
     let mut run = log.metadata.get("guro.run").cloned().unwrap_or_default();
     run.remove("config"); // long; `guro.run` in the file has it
     let replayed_steps = if args.replay { Some(log.replay()?) } else { None };
@@ -50,7 +46,7 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         complete: log.damage.is_none(),
         damage: log.damage.clone(),
         run,
-        topics,
+        topics: log.topic_counts(),
         attachments: log.attachments.iter().map(|(k, v)| (k.clone(), v.len())).collect(),
         replayed_steps,
     };

@@ -17,6 +17,17 @@ pub fn last_json(out: &[u8]) -> serde_json::Value {
     serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
 }
 
+/// Runs `cmd`, expects failure, returns stderr.
+pub fn stderr_of_failure(cmd: &mut Command) -> String {
+    String::from_utf8_lossy(&cmd.assert().failure().get_output().stderr).to_string()
+}
+
+/// The JSON file at `path`.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{} is not JSON: {e}", path.display()))
+}
+
 /// metrics.csv rows without the timing columns (wall_s, sim_s, plan_s, learn_s, eval_s).
 pub fn rows_without_timing(dir: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
