@@ -26,6 +26,9 @@ pub enum Command {
     Sim(SimArgs),
     /// Run MPPI alone on the real simulation and print the episode metrics and timing.
     Mpc(MpcArgs),
+    /// Record teacher (MPPI) episodes into a dataset file for offline learners (Online-DT's
+    /// pretraining, or anyone's offline RL code).
+    Dataset(DatasetArgs),
     /// Train a Decision Transformer with MPPI guidance (Algorithm 1 of the paper), or a
     /// baseline (SAC, TRPO) on the same task.
     Train(TrainArgs),
@@ -149,8 +152,11 @@ pub struct TrainArgs {
     /// GuRO's update rule (overrides the config's `optimizer`; --algo guro only).
     #[arg(long, value_enum)]
     pub optimizer: Option<guro_optim::OptimizerKind>,
+    /// The teacher dataset Online-DT pretrains on (written by guro dataset; --algo odt only).
+    #[arg(long, value_name = "F.safetensors")]
+    pub dataset: Option<PathBuf>,
     /// TOML file overriding any field of the learner's configuration (configs/default.toml for
-    /// GuRO, configs/sac.toml, configs/trpo.toml).
+    /// GuRO, configs/sac.toml, configs/trpo.toml, configs/odt.toml).
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
     /// TOML file overriding any field of the task's configuration.
@@ -190,6 +196,9 @@ pub enum AlgoArg {
     Sac,
     /// Trust Region Policy Optimization (baseline).
     Trpo,
+    /// Online Decision Transformer: pretrained on a teacher dataset (--dataset), then
+    /// fine-tuned online (baseline).
+    Odt,
 }
 
 impl From<AlgoArg> for guro_train::Algo {
@@ -198,6 +207,7 @@ impl From<AlgoArg> for guro_train::Algo {
             AlgoArg::Guro => guro_train::Algo::Guro,
             AlgoArg::Sac => guro_train::Algo::Sac,
             AlgoArg::Trpo => guro_train::Algo::Trpo,
+            AlgoArg::Odt => guro_train::Algo::Odt,
         }
     }
 }
@@ -400,6 +410,33 @@ pub struct MppiFlags {
     /// Weight of the cost on the planned correction to the feedforward (0 = off).
     #[arg(long, allow_hyphen_values = true)]
     pub residual_cost: Option<f64>,
+}
+
+/// `guro dataset`.
+#[derive(Debug, Args)]
+pub struct DatasetArgs {
+    /// The task, episode length and seed (each episode's world and MPPI seed is drawn from
+    /// it, below the evaluation seeds).
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
+    /// Episodes to record.
+    #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u64).range(1..=100000))]
+    pub episodes: u64,
+    /// The dataset file to write (safetensors; layout in guro_train::dataset).
+    #[arg(long, value_name = "F.safetensors")]
+    pub out: PathBuf,
+    /// Discount of the returns_to_go column.
+    #[arg(long, default_value_t = 0.99)]
+    pub gamma: f64,
+    /// Planner settings (the defaults are GuRO's teacher).
+    #[command(flatten)]
+    pub mppi: MppiFlags,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
+    pub threads: Option<u64>,
+    /// Print a JSON object as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `guro mpc`.

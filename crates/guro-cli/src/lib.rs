@@ -9,6 +9,7 @@
 //! guro tasks
 //! guro sim --task incline --seconds 10 --seed 0 --policy stand --log run.mcap --json
 //! guro mpc --task flat --seconds 10 --seed 0 --log mpc.mcap --json
+//! guro dataset --task flat --episodes 12 --out flat-12.safetensors
 //! guro train --task incline --config configs/smoke.toml --out runs/smoke --json
 //! guro eval --checkpoint runs/smoke/checkpoints/best.ckpt --task incline --episodes 5 --json
 //! guro experiment run experiments/small.toml --jobs 2
@@ -37,6 +38,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Tasks(a) => commands::tasks::run(&a),
         Command::Sim(a) => commands::sim::run(&a),
         Command::Mpc(a) => commands::mpc::run(&a),
+        Command::Dataset(a) => commands::dataset::run(&a),
         Command::Train(a) => commands::train::run(&a),
         Command::Eval(a) => commands::eval::run(&a),
         Command::Experiment(ExperimentCommand::Run(a)) => commands::experiment::run(&a),

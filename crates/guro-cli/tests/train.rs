@@ -581,3 +581,79 @@ fn eval_reads_the_policy_against_its_references_on_exactly_its_episodes() {
     );
     assert!(e["references"].is_null());
 }
+
+#[test]
+fn online_dt_pretrains_on_a_recorded_dataset_resumes_exactly_and_evaluates() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("tiny.safetensors");
+    let out = guro()
+        .args(["dataset", "--task", "flat", "--episodes", "3", "--seconds", "0.4", "--samples", "8", "--horizon", "5"])
+        .args(["--out", data.to_str().unwrap(), "--json"])
+        .assert()
+        .success();
+    let d = last_json(&out.get_output().stdout);
+    assert_eq!((d["episodes"].as_u64(), d["env_steps"].as_u64()), (Some(3), Some(60)));
+    let config = format!("{}/../../configs/smoke-odt.toml", env!("CARGO_MANIFEST_DIR"));
+    let args = |dir: &Path| {
+        ["--algo", "odt", "--task", "flat", "--config", &config, "--dataset", data.to_str().unwrap(), "--seed", "3"]
+            .iter()
+            .map(|s| s.to_string())
+            .chain(["--out".to_string(), dir.display().to_string()])
+            .collect::<Vec<String>>()
+    };
+    let straight = tmp.path().join("straight");
+    let s = train(&args(&straight).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!((s["algo"].as_str(), s["iterations"].as_u64()), (Some("odt"), Some(5)));
+    // the dataset's 60 teacher steps count, then two online rollouts of 10 steps
+    assert_eq!(s["env_steps"].as_u64(), Some(80));
+    assert!(s["planner_steps"].as_u64() > Some(0), "the dataset's planning is counted: {s}");
+    // resumed inside pretraining (the dataset is read again) and inside the online phase, after
+    // iterations that evaluate anyway
+    for at in ["2", "4"] {
+        let resumed = tmp.path().join(format!("resumed-{at}"));
+        let mut a = args(&resumed);
+        a.extend(["--iterations".to_string(), at.to_string()]);
+        train(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        train(&["--resume", resumed.to_str().unwrap(), "--iterations", "5"]);
+        assert_eq!(rows_without_timing(&straight), rows_without_timing(&resumed), "resumed after {at}");
+    }
+    // a budget the dataset already spends ends the run after its pretraining, not before
+    let pre = tmp.path().join("pretrain-only");
+    let mut a = args(&pre);
+    a.extend(["--env-steps".to_string(), "60".to_string()]);
+    let p = train(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!((p["iterations"].as_u64(), p["env_steps"].as_u64()), (Some(3), Some(60)));
+
+    let ckpt = s["checkpoint"].as_str().unwrap();
+    let out = guro()
+        .args(["eval", "--checkpoint", ckpt, "--task", "flat", "--seconds", "0.2", "--episodes", "1"])
+        .args(["--no-references", "--json"])
+        .assert()
+        .success();
+    let e = last_json(&out.get_output().stdout);
+    assert_eq!(e["policy"].as_str(), Some("odt"));
+    assert!(e["target_return"].as_f64().is_some_and(|t| t < 0.0), "the dataset's best return: {e}");
+
+    // bad input: no dataset, another task's dataset, a dataset for another learner
+    let no = tmp.path().join("none");
+    let err =
+        failure(&["train", "--algo", "odt", "--task", "flat", "--config", &config, "--out", no.to_str().unwrap()]);
+    assert!(err.contains("--dataset") && err.contains("guro dataset"), "{err}");
+    let other = tmp.path().join("other");
+    let err = failure(&[
+        "train",
+        "--algo",
+        "odt",
+        "--task",
+        "stairs",
+        "--config",
+        &config,
+        "--dataset",
+        data.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(err.contains("recorded on task 'flat'") && err.contains("'stairs'"), "{err}");
+    let err = failure(&["train", "--algo", "sac", "--task", "flat", "--dataset", data.to_str().unwrap()]);
+    assert!(err.contains("--dataset") && err.contains("sac"), "{err}");
+}

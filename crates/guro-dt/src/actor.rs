@@ -3,11 +3,15 @@
 use std::collections::VecDeque;
 
 use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution as _, StandardNormal};
 
 use crate::{DecisionTransformer, ObsNormalizer, Window};
 
 /// Acts with a Decision Transformer step by step: give it the observation and the reward of
-/// the last step, get the action (the mean, clamped to [−1, 1]).
+/// the last step, get the action: the mean clamped to [−1, 1], or tanh of the mean for a
+/// squashed head (`DecisionTransformerConfig::squash`).
 ///
 /// The return-to-go starts at `target_return` and decreases by each reward received, as in
 /// Chen et al. 2021; with a discount γ < 1 ([`Actor::with_discount`]) it follows the discounted
@@ -20,10 +24,12 @@ pub struct Actor {
     state_dim: usize,
     act_dim: usize,
     max_timestep: usize,
+    squash: bool,
     rtg: f32,
     discount: f32,
     t: usize,
     steps: VecDeque<(Vec<f32>, Vec<f32>, f32, usize)>,
+    sampling: Option<ChaCha8Rng>,
     device: Device,
 }
 
@@ -44,10 +50,12 @@ impl Actor {
             state_dim: config.state_dim,
             act_dim: config.act_dim,
             max_timestep: config.max_timestep,
+            squash: config.squash,
             rtg: target_return,
             discount: 1.0,
             t: 0,
             steps: VecDeque::with_capacity(config.context),
+            sampling: None,
             device: device.clone(),
         }
     }
@@ -68,6 +76,29 @@ impl Actor {
     #[must_use]
     pub fn with_discount(mut self, gamma: f32) -> Self {
         self.discount = gamma;
+        self
+    }
+
+    /// Acts with a sample of the policy instead of its mean (Online-DT's exploring rollouts):
+    /// μ + σ ε (clamped), or tanh(μ + σ ε) for a squashed head, with ε ~ N(0, I) drawn from a
+    /// generator seeded with `seed`.
+    ///
+    /// # Example
+    /// ```
+    /// use burn::tensor::Device;
+    /// let cfg = guro_dt::DecisionTransformerConfig::new(3, 2).with_d_model(8).with_n_head(1).with_d_ff(8).with_n_layer(1).with_squash(true);
+    /// let device = Device::flex();
+    /// let norm = guro_dt::ObsNormalizer::identity(3);
+    /// let model = cfg.init(&device);
+    /// let mut a = guro_dt::Actor::new(model.clone(), norm.clone(), &cfg, -10.0, &device).sampling(7);
+    /// let mut b = guro_dt::Actor::new(model, norm, &cfg, -10.0, &device).sampling(7);
+    /// let x = a.act(&[0.0, 0.1, 0.2], 0.0);
+    /// assert_eq!(x, b.act(&[0.0, 0.1, 0.2], 0.0)); // the same seed, the same sample
+    /// assert!(x.iter().all(|v| v.abs() < 1.0));
+    /// ```
+    #[must_use]
+    pub fn sampling(mut self, seed: u64) -> Self {
+        self.sampling = Some(ChaCha8Rng::seed_from_u64(seed));
         self
     }
 
@@ -134,9 +165,18 @@ impl Actor {
             timesteps: Tensor::<2, Int>::from_data(TensorData::new(ts, [1, k]), &self.device),
             mask: Tensor::<2, Bool>::from_data(TensorData::new(m, [1, k]), &self.device),
         };
-        let mean = self.model.forward(&w).mean.narrow(1, k - 1, 1);
-        let action: Vec<f32> = mean.into_data().try_to_vec::<f32>().unwrap_or_else(|_| vec![0.0; ad]);
-        let action: Vec<f32> = action.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
+        let policy = self.model.forward(&w);
+        let read =
+            |t: Tensor<3>| t.narrow(1, k - 1, 1).into_data().try_to_vec::<f32>().unwrap_or_else(|_| vec![0.0; ad]);
+        let mut action = read(policy.mean);
+        if let Some(rng) = self.sampling.as_mut() {
+            for (a, s) in action.iter_mut().zip(read(policy.log_std)) {
+                let eps: f32 = StandardNormal.sample(rng);
+                *a += s.exp() * eps;
+            }
+        }
+        let action: Vec<f32> =
+            action.iter().map(|&a| if self.squash { a.tanh() } else { a.clamp(-1.0, 1.0) }).collect();
         if let Some(last) = self.steps.back_mut() {
             last.1.copy_from_slice(&action);
         }

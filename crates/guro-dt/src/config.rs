@@ -53,4 +53,10 @@ pub struct DecisionTransformerConfig {
     /// and then drifts once its own actions fill the context.
     #[config(default = true)]
     pub condition_on_actions: bool,
+    /// The head's Gaussian is over the pre-squash u and actions are a = tanh(u)
+    /// ([`crate::SquashedGaussian`]; Online-DT's stochastic policy). Default false: the
+    /// Gaussian is over the action itself, whose mean is clamped to [−1, 1] when acting
+    /// (GuRO's, DESIGN §8).
+    #[config(default = false)]
+    pub squash: bool,
 }

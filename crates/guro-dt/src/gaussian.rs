@@ -2,6 +2,7 @@
 
 use std::f64::consts::PI;
 
+use burn::tensor::activation::softplus;
 use burn::tensor::{Tensor, TensorData};
 use rand::Rng;
 use rand_distr::{Distribution as _, StandardNormal};
@@ -71,5 +72,64 @@ impl GaussianPolicy {
     #[must_use]
     pub fn mode(&self) -> Tensor<3> {
         self.mean.clone()
+    }
+}
+
+/// Actions are kept this far inside (−1, 1) before `atanh`, as Online-DT's data loader does.
+pub const SQUASH_EDGE: f64 = 1e-6;
+
+/// The tanh-squashed Gaussian a = tanh(u), u ~ N(μ, diag σ²) over the pre-squash [`GaussianPolicy`]
+/// (Haarnoja et al. 2018, appendix C; Online-DT's `SquashedNormal`): the policy of a head built
+/// with `DecisionTransformerConfig::squash`.
+///
+/// # Shapes
+/// as [`GaussianPolicy`]: [B, K, act_dim] in, [B, K] for log-probabilities.
+#[derive(Debug, Clone)]
+pub struct SquashedGaussian(pub GaussianPolicy);
+
+impl SquashedGaussian {
+    /// log |d tanh(u)/du| = log(1 − tanh² u) = 2 (log 2 − u − softplus(−2u)), summed over the
+    /// action dimension (the numerically stable form).
+    fn log_det_jacobian(u: Tensor<3>) -> Tensor<2> {
+        let sp = softplus(u.clone().mul_scalar(-2.0), 1.0);
+        (u.neg() - sp + std::f64::consts::LN_2).mul_scalar(2.0).sum_dim(2).squeeze_dim::<2>(2)
+    }
+
+    /// log π(a) = log N(atanh a; μ, σ²) − log(1 − a²), with a clamped to
+    /// ±(1 − [`SQUASH_EDGE`]).
+    ///
+    /// # Shapes
+    /// `actions` [B, K, act_dim] → [B, K]
+    #[must_use]
+    pub fn log_prob(&self, actions: Tensor<3>) -> Tensor<2> {
+        let a = actions.clamp(-1.0 + SQUASH_EDGE, 1.0 - SQUASH_EDGE);
+        let u = (a.clone().log1p() - a.neg().log1p()).mul_scalar(0.5); // atanh
+        self.0.log_prob(u.clone()) - Self::log_det_jacobian(u)
+    }
+
+    /// A reparameterised sample a = tanh(μ + σ ⊙ ε), ε ~ N(0, I) from `rng`, and its log π(a)
+    /// (both differentiable in μ and σ).
+    ///
+    /// # Shapes
+    /// → ([B, K, act_dim], [B, K])
+    pub fn sample_with_log_prob<R: Rng + ?Sized>(&self, rng: &mut R) -> (Tensor<3>, Tensor<2>) {
+        let u = self.0.sample(rng);
+        let logp = self.0.log_prob(u.clone()) - Self::log_det_jacobian(u.clone());
+        (u.tanh(), logp)
+    }
+
+    /// The entropy estimated from one sample, −log π(a), a ~ π (Online-DT's estimate; there is
+    /// no closed form after the squash).
+    ///
+    /// # Shapes
+    /// → [B, K]
+    pub fn entropy_estimate<R: Rng + ?Sized>(&self, rng: &mut R) -> Tensor<2> {
+        self.sample_with_log_prob(rng).1.neg()
+    }
+
+    /// The deterministic action, tanh(μ).
+    #[must_use]
+    pub fn mode(&self) -> Tensor<3> {
+        self.0.mean.clone().tanh()
     }
 }

@@ -5,7 +5,8 @@
 //! the CPU backend `flex` or, by choosing another [`burn::tensor::Device`], on CUDA or wgpu.
 //!
 //! - [`DecisionTransformerConfig`] / [`DecisionTransformer`]: the model.
-//! - [`GaussianPolicy`]: log-probability, entropy, KL and sampling in closed form.
+//! - [`GaussianPolicy`]: log-probability, entropy, KL and sampling in closed form;
+//!   [`SquashedGaussian`]: its tanh-squashed form (Online-DT's policy).
 //! - [`Trajectory`], [`returns_to_go`], [`sample_windows`]: training batches.
 //! - [`Actor`]: a rolling context for acting online.
 //! - [`checkpoint`]: atomic save/load (weights, config, normalisation) and safetensors export.
@@ -22,5 +23,5 @@ pub use actor::Actor;
 pub use batch::{Trajectory, returns_to_go, sample_trajectory_index, sample_windows, windows_at};
 pub use checkpoint::{CheckpointError, CheckpointMeta, ObsNormalizer};
 pub use config::DecisionTransformerConfig;
-pub use gaussian::GaussianPolicy;
+pub use gaussian::{GaussianPolicy, SQUASH_EDGE, SquashedGaussian};
 pub use model::{Block, DecisionTransformer, Window};

@@ -183,6 +183,39 @@ impl DtConfig {
             .with_return_scale(self.return_scale)
             .with_condition_on_actions(self.condition_on_actions)
     }
+
+    /// Checks every value, naming the first bad key (`dt.…`).
+    ///
+    /// # Errors
+    /// The first invalid value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        use guro_sim::check;
+        let pos = |k: &str, v: f64| named(k, v, check::positive(v));
+        let count = |k: &str, v: usize| named(k, v, check::count(v));
+        let d = self;
+        count("dt.context", d.context)?;
+        count("dt.d_model", d.d_model)?;
+        count("dt.n_layer", d.n_layer)?;
+        count("dt.n_head", d.n_head)?;
+        if !d.d_model.is_multiple_of(d.n_head) {
+            return Err(ConfigError {
+                key: "dt.n_head".into(),
+                value: d.n_head.to_string(),
+                expected: "a divisor of dt.d_model",
+            });
+        }
+        count("dt.d_ff", d.d_ff)?;
+        if !(d.dropout.is_finite() && (0.0..1.0).contains(&d.dropout)) {
+            return Err(ConfigError {
+                key: "dt.dropout".into(),
+                value: d.dropout.to_string(),
+                expected: "a number in [0, 1)",
+            });
+        }
+        count("dt.max_timestep", d.max_timestep)?;
+        pos("dt.return_scale", d.return_scale)?;
+        Ok(())
+    }
 }
 
 /// The optimiser, as guro-optim's own settings: the entropy dual (δ_H 0.2, η_β 1e-3, β₀ =
@@ -276,28 +309,7 @@ impl TrainConfig {
                 expected: "store_episodes or store_predictions to be true",
             });
         }
-        let d = &self.dt;
-        count("dt.context", d.context)?;
-        count("dt.d_model", d.d_model)?;
-        count("dt.n_layer", d.n_layer)?;
-        count("dt.n_head", d.n_head)?;
-        if !d.d_model.is_multiple_of(d.n_head) {
-            return Err(ConfigError {
-                key: "dt.n_head".into(),
-                value: d.n_head.to_string(),
-                expected: "a divisor of dt.d_model",
-            });
-        }
-        count("dt.d_ff", d.d_ff)?;
-        if !(d.dropout.is_finite() && (0.0..1.0).contains(&d.dropout)) {
-            return Err(ConfigError {
-                key: "dt.dropout".into(),
-                value: d.dropout.to_string(),
-                expected: "a number in [0, 1)",
-            });
-        }
-        count("dt.max_timestep", d.max_timestep)?;
-        pos("dt.return_scale", d.return_scale)?;
+        self.dt.validate()?;
         let o = &self.optim;
         finite("optim.dual.target_entropy", o.dual.target_entropy)?;
         pos("optim.dual.lr", o.dual.lr)?;
@@ -350,38 +362,25 @@ mod tests {
         for entry in entries {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                // configs/{,smoke-}{sac,trpo}.toml and configs/baselines/*: a baseline's (named
+                // configs/{,smoke-}{sac,trpo,odt}.toml and configs/baselines/*: a baseline's (named
                 // in the file name); the others GuRO's (configs/experiments/quick-trpo.toml is
                 // GuRO's, with a TRPO-style line-search start)
                 let name = path.file_stem().unwrap().to_string_lossy().to_string();
                 let folder = path.parent().unwrap().file_name().unwrap().to_string_lossy().to_string();
-                let (sac, trpo) = match folder.as_str() {
-                    "configs" => (name.ends_with("sac"), name.ends_with("trpo")),
-                    "baselines" => (name.contains("sac"), name.contains("trpo")),
-                    _ => (false, false),
+                fn valid<C: crate::LearnerConfig>(path: &std::path::Path) {
+                    let c = crate::overlay::overlay_file(&C::default(), path)
+                        .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                    c.check().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                }
+                let learner = match folder.as_str() {
+                    "configs" | "baselines" => ["sac", "trpo", "odt"].into_iter().find(|a| name.contains(a)),
+                    _ => None,
                 };
-                let check = |e: Result<(), ConfigError>| e.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-                if sac {
-                    let d = crate::baselines::sac::SacConfig::default();
-                    check(
-                        crate::overlay::overlay_file(&d, &path)
-                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
-                            .validate(),
-                    );
-                } else if trpo {
-                    let d = crate::baselines::trpo::TrpoConfig::default();
-                    check(
-                        crate::overlay::overlay_file(&d, &path)
-                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
-                            .validate(),
-                    );
-                } else {
-                    let d = TrainConfig::default();
-                    check(
-                        crate::overlay::overlay_file(&d, &path)
-                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
-                            .validate(),
-                    );
+                match learner {
+                    Some("sac") => valid::<crate::baselines::sac::SacConfig>(&path),
+                    Some("trpo") => valid::<crate::baselines::trpo::TrpoConfig>(&path),
+                    Some(_) => valid::<crate::baselines::odt::OdtConfig>(&path),
+                    None => valid::<TrainConfig>(&path),
                 }
                 seen += 1;
             }

@@ -32,6 +32,13 @@
 //! algo = "sac"
 //! [method.set]                 # inline overrides of the learner's configuration
 //! run.eval_every = 2
+//!
+//! [[method]]
+//! name = "online-dt"
+//! algo = "odt"
+//! [method.dataset]             # per task: the teacher dataset it pretrains on (guro dataset)
+//! flat = "../runs/datasets/flat-12.safetensors"
+//! incline = "../runs/datasets/incline-12.safetensors"
 //! ```
 //!
 //! ```no_run
@@ -142,6 +149,9 @@ pub struct MethodSpec {
     /// Inline overrides, applied after `config`.
     #[serde(default)]
     pub set: Option<toml::Table>,
+    /// Online-DT's teacher dataset per task (`algo = "odt"` only; `guro dataset` writes them).
+    #[serde(default)]
+    pub dataset: BTreeMap<String, PathBuf>,
 }
 
 /// `experiment.json` in a run folder of an experiment.
@@ -224,6 +234,9 @@ impl Experiment {
         spec.out = base(&spec.out);
         for m in &mut spec.methods {
             m.config = m.config.as_deref().map(base);
+            for p in m.dataset.values_mut() {
+                *p = base(p);
+            }
         }
         for p in spec.task_config.values_mut() {
             *p = base(p);
@@ -247,6 +260,16 @@ impl Experiment {
             }
             if !names.insert(m.name.as_str()) {
                 bail!("method '{}' is listed twice", m.name);
+            }
+            if m.algo == Algo::Odt {
+                if let Some(t) = s.tasks.iter().find(|t| !m.dataset.contains_key(*t)) {
+                    bail!(
+                        "method '{}' (algo odt) has no dataset for task '{t}': add [method.dataset] {t} = \"F.safetensors\" (record it with guro dataset --task {t} --out F.safetensors)",
+                        m.name
+                    );
+                }
+            } else if !m.dataset.is_empty() {
+                bail!("method '{}' lists a dataset, which only algo odt reads", m.name);
             }
         }
         let tasks: BTreeSet<&str> = s.tasks.iter().map(String::as_str).collect();
@@ -327,6 +350,7 @@ impl Experiment {
                         overrides,
                         optimizer: m.optimizer,
                         algo: m.algo,
+                        dataset: m.dataset.get(task).cloned(),
                     };
                     runs.push(PlannedRun {
                         id: format!("{task}/{}/seed-{seed}", m.name),

@@ -47,6 +47,13 @@ pub trait Algorithm {
     /// # Errors
     /// Missing, corrupt or foreign files, naming them.
     fn restore(&mut self, dir: &Path) -> Result<()>;
+
+    /// Whether a spent budget may end the run after the current iteration (default: yes).
+    /// Online-DT says no while it pretrains: its dataset's steps are spent before its first
+    /// update, and a budget of the dataset's size means "pretrain, then stop".
+    fn budget_may_end(&self) -> bool {
+        true
+    }
 }
 
 /// What the run loop reads from an iteration's record. The record's serialised fields are the

@@ -7,7 +7,7 @@
 //! ([`TrainConfig`], TOML overrides through [`overlay`](fn@overlay)) and the run folder ([`train`]).
 //!
 //! [`Algorithm`] is the seam every learner implements: GuRO's [`Trainer`] and the paper's
-//! model-free [`baselines`], SAC and TRPO. [`run_loop`] drives any of them through a run
+//! [`baselines`], SAC, TRPO and Online-DT (which pretrains on a teacher [`dataset`]). [`run_loop`] drives any of them through a run
 //! folder (`metrics.csv`, the MCAP log, checkpoints, plots, resume); [`train`] picks one by
 //! [`Algo`].
 //!
@@ -35,6 +35,7 @@ pub mod baselines;
 pub mod buffer;
 pub mod checkpoint;
 pub mod config;
+pub mod dataset;
 pub mod dt_objective;
 mod error;
 pub mod eval;
@@ -48,6 +49,7 @@ pub use action_space::ActionSpace;
 pub use algorithm::{IterationRecord, Progress, ReferenceColumns, ReferenceRewards, Timers, Trainer, mix};
 pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
 pub use config::{BufferConfig, ConfigError, DtConfig, Extensions, OptimConfig, TrainConfig};
+pub use dataset::{Dataset, DatasetEpisode, DatasetMeta};
 pub use error::{Result, TrainError};
 pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, References, evaluate, evaluate_controller, learning_fraction};
 pub use learner::{Algorithm, Report};

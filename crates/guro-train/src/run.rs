@@ -60,6 +60,9 @@ pub struct TrainOptions {
     pub optimizer: Option<guro_optim::OptimizerKind>,
     /// The learner (ignored with `resume`: the run's own is used).
     pub algo: Algo,
+    /// The teacher dataset Online-DT pretrains on (its config's `dataset`; ignored with
+    /// `resume`; only with [`Algo::Odt`]).
+    pub dataset: Option<PathBuf>,
 }
 
 /// The learners `guro train` runs.
@@ -73,19 +76,22 @@ pub enum Algo {
     Sac,
     /// Trust Region Policy Optimization ([`crate::baselines::trpo`]).
     Trpo,
+    /// The Online Decision Transformer ([`crate::baselines::odt`]).
+    Odt,
 }
 
 impl Algo {
     /// Every learner.
-    pub const ALL: [Algo; 3] = [Algo::Guro, Algo::Sac, Algo::Trpo];
+    pub const ALL: [Algo; 4] = [Algo::Guro, Algo::Sac, Algo::Trpo, Algo::Odt];
 
-    /// Its name (`guro`, `sac`, `trpo`).
+    /// Its name (`guro`, `sac`, `trpo`, `odt`).
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Algo::Guro => "guro",
             Algo::Sac => "sac",
             Algo::Trpo => "trpo",
+            Algo::Odt => "odt",
         }
     }
 }
@@ -171,6 +177,7 @@ macro_rules! baseline_config {
 
 baseline_config!(crate::baselines::sac::SacConfig, "sac");
 baseline_config!(crate::baselines::trpo::TrpoConfig, "trpo");
+baseline_config!(crate::baselines::odt::OdtConfig, "odt");
 
 /// What a caller sees of a run while it goes: e.g. the progress bar of `guro train`. Every
 /// method does nothing by default; `()` is the monitor that watches nothing.
@@ -352,15 +359,29 @@ pub fn resolved_config(opts: &TrainOptions) -> Result<(toml::Value, toml::Value)
             let (c, t) = resolve::<crate::baselines::trpo::TrpoConfig>(opts, opts.algo, |_| {})?;
             values(&c, &t)
         }
+        Algo::Odt => {
+            let (c, t) = resolve::<crate::baselines::odt::OdtConfig>(opts, opts.algo, |c| odt_tweak(opts, c))?;
+            values(&c, &t)
+        }
     }
 }
 
-/// `--optimizer` is GuRO's alone.
+/// `--optimizer` is GuRO's alone, `--dataset` Online-DT's.
 fn check_optimizer(opts: &TrainOptions, algo: Algo) -> Result<()> {
     if algo != Algo::Guro && opts.optimizer.is_some() && opts.resume.is_none() {
         bail!("--optimizer chooses GuRO's update rule; --algo {algo} has its own (see its configuration)");
     }
+    if algo != Algo::Odt && opts.dataset.is_some() && opts.resume.is_none() {
+        bail!("--dataset is the teacher dataset Online-DT pretrains on; --algo {algo} collects its own data");
+    }
     Ok(())
+}
+
+/// Online-DT's `--dataset` override, made absolute so that the run resumes from anywhere.
+fn odt_tweak(opts: &TrainOptions, c: &mut crate::baselines::odt::OdtConfig) {
+    if let Some(d) = &opts.dataset {
+        c.dataset = std::path::absolute(d).unwrap_or_else(|_| d.clone());
+    }
 }
 
 /// GuRO's `--optimizer` override.
@@ -414,6 +435,15 @@ pub fn train(opts: &TrainOptions, stop: &AtomicBool, monitor: &mut dyn Monitor) 
         }
         Algo::Sac => start(opts, algo, resumed, crate::baselines::sac::Sac::new, |_| {}, stop, monitor),
         Algo::Trpo => start(opts, algo, resumed, crate::baselines::trpo::Trpo::new, |_| {}, stop, monitor),
+        Algo::Odt => start(
+            opts,
+            algo,
+            resumed,
+            crate::baselines::odt::Odt::new,
+            |c: &mut crate::baselines::odt::OdtConfig| odt_tweak(opts, c),
+            stop,
+            monitor,
+        ),
     }
 }
 
@@ -611,7 +641,8 @@ pub fn run_loop<A: Algorithm>(
     // spent only during an iteration's evaluation or checkpoint ends the run one iteration
     // later, when the algorithm sees it spent and evaluates.
     let done = |a: &A, evaluated: bool| {
-        a.progress().iteration >= settings.iterations || (evaluated && settings.budget.is_spent(a.progress(), 0.0))
+        a.progress().iteration >= settings.iterations
+            || (evaluated && a.budget_may_end() && settings.budget.is_spent(a.progress(), 0.0))
     };
     let mut finished = done(algorithm, true);
     while !finished {

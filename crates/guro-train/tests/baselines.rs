@@ -1,6 +1,6 @@
-//! SAC and TRPO on a small control problem defined here (a point mass pushed to the origin
-//! from a random start): they learn, resume exactly, do not depend on the thread count, and
-//! TRPO's steps stay inside its trust region.
+//! SAC, TRPO and Online-DT on a small control problem defined here (a point mass pushed to the
+//! origin from a random start): they learn, resume exactly, do not depend on the thread count,
+//! TRPO's steps stay inside its trust region, and Online-DT's pretraining imitates its dataset.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -8,9 +8,11 @@ use std::sync::atomic::AtomicBool;
 use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::{Data, SimRng, Task};
 use guro_train::baselines::RunSchedule;
+use guro_train::baselines::odt::{Odt, OdtConfig};
 use guro_train::baselines::sac::{Sac, SacConfig};
 use guro_train::baselines::trpo::{Trpo, TrpoConfig};
 use guro_train::{Algorithm, EvalSummary};
+use guro_train::{Dataset, DatasetEpisode, DatasetMeta};
 use rand::RngExt;
 
 /// A 2-D point mass with force actuators, reset uniformly in [−1, 1]²; cost |p|² + 10⁻³ |a|².
@@ -250,4 +252,112 @@ fn a_corrupt_checkpoint_file_is_an_error_naming_it() {
     std::fs::write(&policy, b"GURO-MLP 1\n\x05").unwrap();
     let err = guro_train::baselines::policy::load_policy(&policy, &burn::tensor::Device::flex()).unwrap_err();
     assert!(err.to_string().contains("policy.ckpt") && err.to_string().contains("truncated"), "{err}");
+}
+
+/// A teacher that pushes the mass home, a = clamp(−3 p − v), recorded as a dataset.
+fn scripted_dataset(task: &Arc<dyn Task>, episodes: usize) -> Dataset {
+    struct Teacher(DatasetEpisode);
+    impl guro_sim::Controller for Teacher {
+        fn act(&mut self, t: &dyn Task, w: &mut guro_sim::World, a: &mut [f64]) -> Result<(), guro_sim::BoxError> {
+            let mut o = vec![0.0; t.obs_dim()];
+            w.observe(t, &mut o);
+            for i in 0..2 {
+                a[i] = (-3.0 * o[i] - o[2 + i]).clamp(-1.0, 1.0);
+            }
+            self.0.observations.extend(o.iter().map(|&v| v as f32));
+            self.0.actions.extend(a.iter().map(|&v| v as f32));
+            self.0.times.push(w.data().time());
+            Ok(())
+        }
+        fn after_step(&mut self, outcome: &guro_sim::StepOutcome) {
+            self.0.rewards.push(outcome.reward as f32);
+        }
+    }
+    let episodes: Vec<DatasetEpisode> = (0..episodes as u64)
+        .map(|e| {
+            let mut t = Teacher(DatasetEpisode::default());
+            guro_sim::run_episode(task.as_ref(), 100 + e, &mut t, &mut []).unwrap();
+            t.0
+        })
+        .collect();
+    let steps: usize = episodes.iter().map(DatasetEpisode::len).sum();
+    let meta = DatasetMeta {
+        task: task.name().into(),
+        obs_dim: task.obs_dim(),
+        act_dim: task.act_dim(),
+        ctrl_dt: task.ctrl_dt(),
+        gamma: 0.99,
+        seed: 0,
+        env_steps: steps as u64,
+        planner_steps: 0,
+        sim_steps_total: (steps * task.substeps()) as u64,
+        task_config: serde_json::Value::Null,
+        mppi: serde_json::Value::Null,
+        version: "test".into(),
+    };
+    Dataset { meta, episodes }
+}
+
+/// burn's CPU device draws its weight initialisation and dropout masks from one process-wide
+/// generator (seeded per run and per update), so two Online-DT tests running at once would
+/// draw from each other's stream: they take turns.
+static DEVICE_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn odt_config(dataset: &std::path::Path, iterations: usize, pretrain_iterations: usize) -> OdtConfig {
+    OdtConfig {
+        run: RunSchedule { iterations, eval_every: iterations, eval_episodes: 8, ..RunSchedule::default() },
+        dataset: dataset.to_path_buf(),
+        dt: guro_train::DtConfig { context: 5, d_model: 32, n_layer: 1, d_ff: 64, ..guro_train::DtConfig::default() },
+        batch: 32,
+        lr: 1e-3,
+        warmup_steps: 20,
+        pretrain_iterations,
+        pretrain_updates: 120,
+        updates_per_iteration: 5,
+        eval_context: 3,
+        ..OdtConfig::default()
+    }
+}
+
+#[test]
+fn odt_pretraining_imitates_its_dataset() {
+    let _turn = DEVICE_RNG.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let task = PointMass::shared();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("teacher.safetensors");
+    scripted_dataset(&task, 10).save(&path).unwrap();
+    let mut odt = Odt::new(odt_config(&path, 6, 6), task.clone(), 0);
+    let records = run(&mut odt, 6);
+    let nll: Vec<f64> = records.iter().map(|r| r["losses/nll"].as_f64().unwrap()).collect();
+    eprintln!("Online-DT pretraining NLL per iteration: {nll:?}");
+    assert!(nll[5] < nll[0] - 2.0, "the NLL of the teacher's actions should fall: {nll:?}");
+    let (learnt, zero) = (final_eval(&records), zero_policy_reward(&task));
+    eprintln!("Online-DT after pretraining: {learnt:.4} per step against {zero:.4} doing nothing");
+    assert!(learnt > 0.5 * zero, "Online-DT reached {learnt} per step; doing nothing gives {zero}");
+    // the dataset's steps are this learner's environment steps
+    assert_eq!(records[0]["env_steps"], records[0]["charts/dataset_env_steps"]);
+}
+
+#[test]
+fn odt_resumed_after_a_save_equals_a_straight_run() {
+    let _turn = DEVICE_RNG.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let task = PointMass::shared();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("teacher.safetensors");
+    scripted_dataset(&task, 3).save(&path).unwrap();
+    let cfg = OdtConfig { pretrain_updates: 3, ..odt_config(&path, 4, 2) };
+    // saved inside pretraining (the dataset is read again), and inside the online phase
+    resumed_equals_straight(|| Odt::new(cfg.clone(), task.clone(), 5), 4, 1);
+    resumed_equals_straight(|| Odt::new(cfg.clone(), task.clone(), 5), 4, 3);
+    // a run resumed on another dataset is refused
+    let mut first = Odt::new(cfg.clone(), task.clone(), 5);
+    run(&mut first, 1);
+    let ckpt = dir.path().join("ckpt");
+    std::fs::create_dir_all(&ckpt).unwrap();
+    first.save(&ckpt).unwrap();
+    scripted_dataset(&task, 4).save(&path).unwrap();
+    let mut second = Odt::new(cfg, task.clone(), 5);
+    second.restore(&ckpt).unwrap();
+    let err = second.iteration(&AtomicBool::new(false), None).unwrap_err();
+    assert!(err.to_string().contains("not the one this run began with"), "{err}");
 }

@@ -65,7 +65,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             };
             (algo, None, space, Box::new(run))
         } else {
-            let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
+            let (model, mut meta) = guro_dt::checkpoint::load(&path, &device)?;
+            if let Some(k) = meta.extra.get("eval_context").and_then(serde_json::Value::as_u64) {
+                // Online-DT acts with a shorter context than it was trained with
+                meta.config.context = k as usize;
+            }
             check_sizes(&path, (meta.config.state_dim, meta.config.act_dim), task.as_ref())?;
             let target = args
                 .target_return
@@ -74,10 +78,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
             let action_space = ActionSpace::of_checkpoint(&meta)
                 .with_context(|| format!("'{}': bad action_space in the checkpoint metadata", path.display()))?;
+            let name = meta.extra.get("algo").and_then(serde_json::Value::as_str).unwrap_or("dt").to_string();
             let run = move |task: &dyn Task, seeds: &[u64], log: Option<EvalLog<'_>>| {
                 evaluate(&model, &meta.config, &meta.normalizer, task, seeds, target, gamma, action_space, &device, log)
             };
-            ("dt".to_string(), Some(target), action_space, Box::new(run))
+            (name, Some(target), action_space, Box::new(run))
         };
     let mut log = match &args.log {
         Some(p) => Some(RunLog::create(

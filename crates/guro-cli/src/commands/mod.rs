@@ -5,6 +5,7 @@ pub mod bench_incline;
 pub mod bench_mpc;
 pub mod bench_optim;
 pub mod bench_sim;
+pub mod dataset;
 pub mod eval;
 pub mod experiment;
 pub mod inspect;

@@ -34,6 +34,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         overrides: None,
         optimizer: args.optimizer,
         algo: args.algo.into(),
+        dataset: args.dataset.clone(),
     };
     let mut bar = BarMonitor::new(!args.json || std::io::IsTerminal::is_terminal(&std::io::stderr()));
     let s = train(&opts, &stop, &mut bar)?;

@@ -2,7 +2,9 @@
 //! backend and the same run loop ([`crate::run_loop`]):
 //!
 //! - [`sac`]: Soft Actor-Critic with automatic temperature (Haarnoja et al. 2018);
-//! - [`trpo`]: Trust Region Policy Optimization (Schulman et al. 2015).
+//! - [`trpo`]: Trust Region Policy Optimization (Schulman et al. 2015);
+//! - [`odt`]: the Online Decision Transformer (Zheng, Zhang and Grover 2022), pretrained on a
+//!   teacher dataset ([`crate::dataset`]) and fine-tuned online.
 //!
 //! Each is one file, readable top to bottom next to its paper, implementing
 //! [`crate::Algorithm`]. Around them: their networks ([`nets`]), the parallel worlds as they
@@ -16,6 +18,7 @@
 pub mod env;
 pub mod flat;
 pub mod nets;
+pub mod odt;
 pub mod policy;
 pub mod replay;
 pub mod sac;

@@ -244,6 +244,38 @@ impl GaussianMlp {
     }
 }
 
+/// A learnt temperature α = e^{log α} (SAC's and Online-DT's entropy weight), one parameter.
+///
+/// # Example
+/// ```
+/// let t = guro_train::baselines::nets::Temperature::new(0.1f64.ln(), &burn::tensor::Device::flex());
+/// assert!((t.alpha() - 0.1).abs() < 1e-6);
+/// ```
+#[derive(Module, Debug)]
+pub struct Temperature {
+    log_alpha: Param<Tensor<1>>,
+}
+
+impl Temperature {
+    /// A temperature starting at log α = `log_alpha`, on `device`.
+    #[must_use]
+    pub fn new(log_alpha: f64, device: &Device) -> Self {
+        Self { log_alpha: Param::from_tensor(Tensor::from_data(TensorData::new(vec![log_alpha as f32], [1]), device)) }
+    }
+
+    /// α as a tensor of shape `[1]`, differentiable in log α.
+    #[must_use]
+    pub fn value(&self) -> Tensor<1> {
+        self.log_alpha.val().exp()
+    }
+
+    /// α.
+    #[must_use]
+    pub fn alpha(&self) -> f64 {
+        f64::from(values(self.log_alpha.val())[0]).exp()
+    }
+}
+
 /// Σ_i log N(x_i; μ_i, σ_i²) over the last dimension: `[B, A] → [B]`.
 #[must_use]
 pub fn gaussian_log_prob(x: Tensor<2>, mean: Tensor<2>, log_std: Tensor<2>) -> Tensor<1> {

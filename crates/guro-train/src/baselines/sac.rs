@@ -26,7 +26,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use burn::module::{Module, Param};
+use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::tanh;
 use burn::tensor::{Device, Tensor};
@@ -39,7 +39,8 @@ use serde::{Deserialize, Serialize};
 
 use super::env::{VecEnv, VecEnvState, normalized, rng};
 use super::nets::{
-    Activation, GaussianMlp, GaussianMlpConfig, Init, LogStd, Mlp, gaussian_log_prob, matrix, values, vector,
+    Activation, GaussianMlp, GaussianMlpConfig, Init, LogStd, Mlp, Temperature, gaussian_log_prob, matrix, values,
+    vector,
 };
 use super::policy::{PolicyMeta, evaluate_policy, save_policy};
 use super::replay::Transitions;
@@ -158,12 +159,6 @@ impl TwinQ {
     }
 }
 
-/// The temperature α = e^{log α}, learnt.
-#[derive(Module, Debug)]
-pub struct Temperature {
-    log_alpha: Param<Tensor<1>>,
-}
-
 /// SAC's own columns of its [`SacRecord`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct SacColumns {
@@ -262,7 +257,7 @@ impl Sac {
         let actor = actor_config(&config, od, ad).init(&mut init, &device);
         let critic = TwinQ::new(od, ad, &config.hidden, &mut init, &device);
         let target = critic.valid();
-        let temperature = Temperature { log_alpha: Param::from_tensor(Tensor::zeros([1], &device)) };
+        let temperature = Temperature::new(0.0, &device);
         let adam = || AdamConfig::new().with_epsilon(1e-8).init();
         let env = VecEnv::new(task.clone(), config.run.worlds, seed, config.run.action_space);
         Self {
@@ -288,7 +283,7 @@ impl Sac {
     /// α = e^{log α}.
     #[must_use]
     pub fn alpha(&self) -> f64 {
-        f64::from(values(self.temperature.log_alpha.val())[0]).exp()
+        self.temperature.alpha()
     }
 
     /// One iteration: `steps_per_iteration` transitions, each followed (after
@@ -418,7 +413,7 @@ impl Sac {
                 let (_, logp) = squashed_sample(mean, log_std, &mut rng(self.seed, ALPHA_NOISE, key));
                 let target_entropy = -(self.task.act_dim() as f64);
                 losses.entropy -= f64::from(values(logp.clone().mean())[0]);
-                let alpha_t = self.temperature.log_alpha.val().exp();
+                let alpha_t = self.temperature.value();
                 let alpha_loss = (alpha_t.neg() * logp.add_scalar(target_entropy)).mean();
                 losses.alpha += f64::from(values(alpha_loss.clone())[0]);
                 let grads = GradientsParams::from_grads(alpha_loss.backward(), &self.temperature);
