@@ -147,6 +147,8 @@ pub fn load(path: &Path, device: &Device) -> Result<(DecisionTransformer, Checkp
     // checkpoints written before `condition_on_actions` existed fed the actions in
     if let Some(config) = meta.get_mut("config").and_then(serde_json::Value::as_object_mut) {
         config.entry("condition_on_actions").or_insert(serde_json::Value::Bool(true));
+        // and those written before `squash` existed had the plain Gaussian head
+        config.entry("squash").or_insert(serde_json::Value::Bool(false));
     }
     let meta: CheckpointMeta = serde_json::from_value(meta).map_err(|e| corrupt(format!("bad metadata: {e}")))?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(rest[n..].to_vec()))

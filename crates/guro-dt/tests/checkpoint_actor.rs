@@ -71,7 +71,7 @@ fn checkpoint_round_trip_gives_bitwise_identical_outputs() {
 }
 
 #[test]
-fn a_checkpoint_from_before_condition_on_actions_loads_with_actions_as_inputs() {
+fn a_checkpoint_from_before_condition_on_actions_and_squash_loads_as_it_was_trained() {
     let device = Device::flex();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("old.ckpt");
@@ -79,13 +79,16 @@ fn a_checkpoint_from_before_condition_on_actions_loads_with_actions_as_inputs() 
     let meta =
         CheckpointMeta { config: cfg.clone(), normalizer: ObsNormalizer::identity(4), extra: serde_json::Value::Null };
     checkpoint::save(&path, &cfg.init(&device), &meta).unwrap();
-    // rewrite the metadata as an older version wrote it: without the key
+    // rewrite the metadata as an older version wrote it: without the keys
     let bytes = std::fs::read(&path).unwrap();
     let magic_len = b"GURO-DT 1\n".len(); // header, then the metadata length (u64 LE), then JSON
     let n = u64::from_le_bytes(bytes[magic_len..magic_len + 8].try_into().unwrap()) as usize;
     let json = std::str::from_utf8(&bytes[magic_len + 8..magic_len + 8 + n]).unwrap();
     let old = json.replace(r#","condition_on_actions":false"#, "");
     assert_ne!(old, json, "the key is in the metadata");
+    let older = old.replace(r#","squash":false"#, "");
+    assert_ne!(older, old, "the key is in the metadata");
+    let old = older;
     let mut out = bytes[..magic_len].to_vec();
     out.extend_from_slice(&(old.len() as u64).to_le_bytes());
     out.extend_from_slice(old.as_bytes());
@@ -93,6 +96,7 @@ fn a_checkpoint_from_before_condition_on_actions_loads_with_actions_as_inputs() 
     std::fs::write(&path, out).unwrap();
     let (_, loaded) = checkpoint::load(&path, &device).unwrap();
     assert!(loaded.config.condition_on_actions);
+    assert!(!loaded.config.squash, "a checkpoint from before the squashed head has the plain one");
 }
 
 #[test]
