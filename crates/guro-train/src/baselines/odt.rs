@@ -262,17 +262,6 @@ impl TrajectoryReplay {
     }
 }
 
-/// The return targets derived from the dataset.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-struct Targets {
-    /// The best discounted return from the first step of a dataset episode.
-    best: f64,
-    /// What the policy is conditioned on in evaluation.
-    eval: f64,
-    /// What it is conditioned on in exploring rollouts.
-    online: f64,
-}
-
 /// Online-DT's own columns of its [`OdtRecord`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct OdtColumns {
@@ -354,7 +343,9 @@ pub struct Odt {
     dataset_meta: Option<DatasetIdentity>,
     buffer: TrajectoryReplay,
     normalizer: Option<ObsNormalizer>,
-    targets: Targets,
+    /// The best discounted return from the first step of a dataset episode (the return
+    /// targets are scales of it).
+    best_return: f64,
     counters: Counters,
     progress: Progress,
 }
@@ -408,10 +399,15 @@ impl Odt {
             offline: None,
             dataset_meta: None,
             normalizer: None,
-            targets: Targets::default(),
+            best_return: 0.0,
             counters: Counters::default(),
             progress: Progress::default(),
         }
+    }
+
+    /// Whether the pretraining is over once iteration `k` has run.
+    fn pretrained(&self, k: usize) -> bool {
+        k >= self.config.pretrain_iterations
     }
 
     /// α.
@@ -423,7 +419,7 @@ impl Odt {
     /// The dataset's trajectories, reading the file on first use: checks it against the task
     /// (and, after a resume, against the dataset the run began with), fits the observation
     /// normaliser and the return targets on a fresh run, and seeds the replay buffer.
-    fn offline(&mut self) -> Result<&[Trajectory]> {
+    fn read_dataset(&mut self) -> Result<()> {
         if self.offline.is_none() {
             let path = self.config.dataset.clone();
             if path.as_os_str().is_empty() {
@@ -472,23 +468,18 @@ impl Odt {
                 .map(|e| e.trajectory(self.task.as_ref(), space, |s| normalizer.apply(s)))
                 .collect();
             if self.dataset_meta.is_none() {
-                // a fresh run: targets and buffer from the dataset
+                // a fresh run: the return targets and the buffer from the dataset
                 let gamma = self.config.gamma as f32;
-                let best = trajectories
+                self.best_return = trajectories
                     .iter()
                     .map(|t| f64::from(returns_to_go(&t.rewards, gamma)[0]))
                     .fold(f64::NEG_INFINITY, f64::max);
-                self.targets = Targets {
-                    best,
-                    eval: best * self.config.eval_target_scale,
-                    online: best * self.config.online_target_scale,
-                };
                 self.buffer = TrajectoryReplay::seeded(self.config.replay_trajectories, trajectories.clone());
                 self.dataset_meta = Some(identity);
             }
             self.offline = Some(trajectories);
         }
-        Ok(self.offline.as_deref().unwrap_or_default())
+        Ok(())
     }
 
     /// One iteration: pretraining updates on the dataset, or (after `pretrain_iterations`)
@@ -505,7 +496,7 @@ impl Odt {
         let c = self.config.clone();
         let pretraining = k <= c.pretrain_iterations;
         if pretraining || self.dataset_meta.is_none() {
-            self.offline()?;
+            self.read_dataset()?;
         }
         let Some(dataset) = self.dataset_meta.clone() else { bail!("the dataset was not read") };
         if k == 1 {
@@ -529,26 +520,23 @@ impl Odt {
 
         let t_learn = Instant::now();
         let n = if pretraining { c.pretrain_updates } else { c.updates_per_iteration };
-        let mut reports = Vec::with_capacity(n);
-        for _ in 0..n {
-            let data = if pretraining {
-                self.offline.take().unwrap_or_default()
-            } else {
-                std::mem::take(&mut self.buffer.trajectories)
-            };
-            reports.push(self.update(&data));
-            if pretraining {
-                self.offline = Some(data);
-            } else {
-                self.buffer.trajectories = data;
-            }
+        // the updates borrow the learner mutably, so their data is lent out for the iteration
+        let data = if pretraining {
+            self.offline.take().unwrap_or_default()
+        } else {
+            std::mem::take(&mut self.buffer.trajectories)
+        };
+        let reports: Vec<UpdateReport> = (0..n).map(|_| self.update(&data)).collect();
+        if pretraining {
+            self.offline = Some(data);
+        } else {
+            self.buffer.trajectories = data;
         }
         self.progress.timers.learn_s += t_learn.elapsed().as_secs_f64();
 
         // a budget never cuts pretraining short: the dataset's steps were spent before it began
         let running_s = t_iteration.elapsed().as_secs_f64();
-        let last =
-            k >= c.run.iterations || (k >= c.pretrain_iterations && c.run.budget.is_spent(&self.progress, running_s));
+        let last = k >= c.run.iterations || (self.pretrained(k) && c.run.budget.is_spent(&self.progress, running_s));
         let eval = if k.is_multiple_of(c.run.eval_every) || last {
             let t_eval = Instant::now();
             let episodes = self.evaluate(log)?;
@@ -612,14 +600,30 @@ impl Odt {
         UpdateReport { loss: loss_v, nll, entropy: entropy_v, grad_norm, lr }
     }
 
+    /// The evaluation return target: `eval_target_scale` × the dataset's best return.
+    fn eval_target(&self) -> f64 {
+        self.best_return * self.config.eval_target_scale
+    }
+
+    /// The observation normalisation (the identity before the dataset is read).
+    fn normalizer(&self) -> ObsNormalizer {
+        self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()))
+    }
+
+    /// The network's configuration as it acts: with the context `eval_context`.
+    fn acting_config(&self) -> DecisionTransformerConfig {
+        let mut cfg = self.dt_config.clone();
+        cfg.context = self.config.eval_context;
+        cfg
+    }
+
     /// The policy acting with context `eval_context`: its mean (`sample` None) or its samples
     /// from a generator seeded with `sample`.
     fn actor(&self, target: f64, sample: Option<u64>) -> Actor {
-        let mut cfg = self.dt_config.clone();
-        cfg.context = self.config.eval_context;
-        let normalizer = self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()));
-        let actor = Actor::new(self.model.valid(), normalizer, &cfg, target as f32, &self.device.clone().inner())
-            .with_discount(self.config.gamma as f32);
+        let cfg = self.acting_config();
+        let actor =
+            Actor::new(self.model.valid(), self.normalizer(), &cfg, target as f32, &self.device.clone().inner())
+                .with_discount(self.config.gamma as f32);
         match sample {
             Some(seed) => actor.sampling(seed),
             None => actor,
@@ -633,7 +637,8 @@ impl Odt {
         let r = self.counters.rollouts;
         let world_seed = mix(self.seed, ROLLOUT, r) % EVAL_SEED_BASE;
         let mut explorer = Explorer {
-            actor: self.actor(self.targets.online, Some(mix(self.seed, ROLLOUT_NOISE, r))),
+            actor: self
+                .actor(self.best_return * self.config.online_target_scale, Some(mix(self.seed, ROLLOUT_NOISE, r))),
             space: self.config.run.action_space,
             obs: vec![0.0; self.task.obs_dim()],
             reward: 0.0,
@@ -641,7 +646,7 @@ impl Odt {
         };
         let run = run_episode(self.task.as_ref(), world_seed, &mut explorer, &mut [])?;
         self.counters.rollouts += 1;
-        let normalizer = self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()));
+        let normalizer = self.normalizer();
         let trajectory = explorer.episode.trajectory(self.task.as_ref(), self.config.run.action_space, |s| {
             normalizer.apply(s);
         });
@@ -655,16 +660,13 @@ impl Odt {
     /// Log errors.
     pub fn evaluate(&self, log: Option<EvalLog<'_>>) -> Result<Vec<EpisodeMetrics>> {
         let seeds = crate::eval::eval_seeds(self.config.run.eval_episodes);
-        let mut cfg = self.dt_config.clone();
-        cfg.context = self.config.eval_context;
-        let normalizer = self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()));
         crate::eval::evaluate(
             &self.model.valid(),
-            &cfg,
-            &normalizer,
+            &self.acting_config(),
+            &self.normalizer(),
             self.task.as_ref(),
             &seeds,
-            self.targets.eval,
+            self.eval_target(),
             self.config.gamma,
             self.config.run.action_space,
             &self.device.clone().inner(),
@@ -675,13 +677,13 @@ impl Odt {
     fn checkpoint_meta(&self) -> guro_dt::CheckpointMeta {
         guro_dt::CheckpointMeta {
             config: self.dt_config.clone(),
-            normalizer: self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim())),
+            normalizer: self.normalizer(),
             extra: serde_json::json!({
                 "algo": "odt",
                 "task": self.task.name(),
                 "iteration": self.progress.iteration,
                 "seed": self.seed,
-                "target_return": self.targets.eval,
+                "target_return": self.eval_target(),
                 "gamma": self.config.gamma,
                 "action_space": self.config.run.action_space,
                 "eval_context": self.config.eval_context,
@@ -757,7 +759,7 @@ struct OdtFile {
     progress: Progress,
     counters: Counters,
     normalizer: Option<ObsNormalizer>,
-    targets: Targets,
+    best_return: f64,
     dataset: Option<DatasetIdentity>,
     buffer_start: usize,
 }
@@ -790,7 +792,7 @@ impl crate::Algorithm for Odt {
             progress: self.progress,
             counters: self.counters,
             normalizer: self.normalizer.clone(),
-            targets: self.targets,
+            best_return: self.best_return,
             dataset: self.dataset_meta.clone(),
             buffer_start: self.buffer.start,
         };
@@ -800,7 +802,7 @@ impl crate::Algorithm for Odt {
     }
 
     fn budget_may_end(&self) -> bool {
-        self.progress.iteration >= self.config.pretrain_iterations
+        self.pretrained(self.progress.iteration)
     }
 
     fn restore(&mut self, dir: &Path) -> Result<()> {
@@ -822,7 +824,7 @@ impl crate::Algorithm for Odt {
             file.buffer_start,
         )?;
         self.normalizer = file.normalizer;
-        self.targets = file.targets;
+        self.best_return = file.best_return;
         self.dataset_meta = file.dataset;
         self.offline = None; // read again (and checked) when a pretraining iteration needs it
         self.counters = file.counters;
