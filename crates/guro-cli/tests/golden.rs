@@ -9,9 +9,12 @@
 //! GURO_BLESS=1 cargo test -p guro-cli --test golden
 //! ```
 //!
-//! The figures are exact floating-point results of MuJoCo and burn on this project's CI
-//! machine; a machine whose CPU picks other SIMD kernels may differ in the last bits of the
-//! training figures (the physics-only ones are portable across x86-64 machines).
+//! The physics-only figures (`guro mpc`, `guro sim`) are compared exactly: MuJoCo's results are
+//! the same on every x86-64 machine. The training figures are compared to a relative
+//! [`TRAINING_TOLERANCE`]: burn's SIMD kernels are picked at run time from the CPU's
+//! instruction sets (AVX2, AVX-512), and machines that pick different ones differ in the last
+//! bits (2.5e-7 relative in the smoke run's final evaluation between two of the project's
+//! machines). Booleans, counts and strings are compared exactly everywhere.
 
 use std::path::{Path, PathBuf};
 
@@ -85,8 +88,32 @@ fn csv_rows(path: &Path) -> Value {
     Value::Array(rows)
 }
 
-/// Compares `actual` with `tests/golden/NAME.json` (or writes it under `GURO_BLESS=1`).
-fn check(name: &str, mut actual: Value) {
+/// Relative tolerance of the figures that go through the Decision Transformer.
+const TRAINING_TOLERANCE: f64 = 1e-5;
+
+/// Whether `a` and `b` are the same JSON up to a relative `tol` on non-integer numbers.
+fn close(a: &Value, b: &Value, tol: f64) -> bool {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) if x.is_f64() || y.is_f64() => {
+            let (x, y) = (x.as_f64().unwrap_or(f64::NAN), y.as_f64().unwrap_or(f64::NAN));
+            x == y || (x - y).abs() <= tol * x.abs().max(y.abs())
+        }
+        (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(x, y)| close(x, y, tol)),
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| close(v, w, tol)))
+        }
+        _ => a == b,
+    }
+}
+
+/// Compares `actual` with `tests/golden/NAME.json` exactly (or writes it under `GURO_BLESS=1`).
+fn check(name: &str, actual: Value) {
+    check_within(name, actual, 0.0);
+}
+
+/// Compares `actual` with `tests/golden/NAME.json` up to a relative `tol` on non-integer
+/// numbers (or writes it under `GURO_BLESS=1`).
+fn check_within(name: &str, mut actual: Value, tol: f64) {
     strip(&mut actual);
     let path = golden_dir().join(format!("{name}.json"));
     if std::env::var_os("GURO_BLESS").is_some() {
@@ -98,7 +125,7 @@ fn check(name: &str, mut actual: Value) {
         .unwrap_or_else(|e| panic!("cannot read {} ({e}); record it with GURO_BLESS=1", path.display()));
     let expected: Value = serde_json::from_str(&text).unwrap();
     assert!(
-        expected == actual,
+        close(&expected, &actual, tol),
         "{name}: behaviour changed\nexpected {}\nactual   {}",
         serde_json::to_string(&expected).unwrap(),
         serde_json::to_string(&actual).unwrap()
@@ -142,8 +169,8 @@ fn smoke_training_and_its_evaluation_are_unchanged() {
         out.to_str().unwrap(),
         "--json",
     ]);
-    check("train-smoke-summary", summary);
-    check("train-smoke-metrics", csv_rows(&out.join("metrics.csv")));
+    check_within("train-smoke-summary", summary, TRAINING_TOLERANCE);
+    check_within("train-smoke-metrics", csv_rows(&out.join("metrics.csv")), TRAINING_TOLERANCE);
     let ckpt = out.join("checkpoints/best.ckpt");
     let eval = guro(&[
         "eval",
@@ -159,5 +186,5 @@ fn smoke_training_and_its_evaluation_are_unchanged() {
         "4",
         "--json",
     ]);
-    check("train-smoke-eval", eval);
+    check_within("train-smoke-eval", eval, TRAINING_TOLERANCE);
 }

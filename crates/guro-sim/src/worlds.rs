@@ -45,7 +45,31 @@ impl Worlds {
     /// `n` worlds of `task`; world `i` draws its resets from stream `i` of `seed`.
     #[must_use]
     pub fn new(task: Arc<dyn Task>, n: usize, seed: u64) -> Self {
-        let worlds: Vec<World> = (0..n).map(|i| World::new(task.as_ref(), seed, i as u64)).collect();
+        let worlds = (0..n).map(|i| World::new(task.as_ref(), seed, i as u64)).collect();
+        Self::of(task, worlds)
+    }
+
+    /// One world per entry of `seeds`, world `i` being `World::new(task, seeds[i], 0)`: the
+    /// same world a single-world run (`run_episode`, `guro sim --seed`) with that seed starts
+    /// from. This is the Gymnasium convention, where the vector environment's `reset(seed=s)`
+    /// gives environment `i` the seed `s + i`.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::{make_task, World, Worlds};
+    /// let task = make_task("flat", 0).unwrap();
+    /// let worlds = Worlds::from_seeds(task.clone(), &[5, 6]);
+    /// let single = World::new(task.as_ref(), 6, 0);
+    /// assert_eq!(worlds.world(1).snapshot(), single.snapshot());
+    /// ```
+    #[must_use]
+    pub fn from_seeds(task: Arc<dyn Task>, seeds: &[u64]) -> Self {
+        let worlds = seeds.iter().map(|&s| World::new(task.as_ref(), s, 0)).collect();
+        Self::of(task, worlds)
+    }
+
+    fn of(task: Arc<dyn Task>, worlds: Vec<World>) -> Self {
+        let n = worlds.len();
         let obs_dim = task.obs_dim();
         let mut me = Self {
             obs: vec![0.0; n * obs_dim],

@@ -44,6 +44,7 @@ mod learner;
 pub mod overlay;
 pub mod run;
 mod task;
+pub mod trained;
 
 pub use action_space::ActionSpace;
 pub use algorithm::{IterationRecord, Progress, ReferenceColumns, ReferenceRewards, Timers, Trainer, mix};
@@ -59,3 +60,4 @@ pub use run::{
     resolved_config, run_loop, train,
 };
 pub use task::{build_task, robot_source};
+pub use trained::{Acting, TrainedPolicy};

@@ -12,8 +12,7 @@ use serde_json::json;
 use crate::cli::EvalArgs;
 use crate::report;
 use guro_log::{RunLog, RunMeta};
-use guro_train::baselines::policy::{evaluate_policy, is_policy_file, load_policy};
-use guro_train::{ActionSpace, EVAL_SEED_BASE, EvalLog, EvalSummary, References, evaluate};
+use guro_train::{EVAL_SEED_BASE, EvalLog, EvalSummary, References, TrainedPolicy};
 
 /// What `guro eval --json` prints.
 #[derive(Debug, Serialize)]
@@ -46,44 +45,13 @@ pub struct EvalReport {
 /// Unknown task, unreadable or corrupt checkpoint (naming the file), a checkpoint whose sizes
 /// do not fit the task, unwritable log path (checked before running).
 pub fn run(args: &EvalArgs) -> Result<()> {
-    let path = match &args.checkpoint {
-        d if d.is_dir() && d.join("policy.ckpt").is_file() => d.join("policy.ckpt"),
-        d if d.is_dir() => d.join("model.ckpt"),
-        p => p.clone(),
-    };
     let task =
         Arc::new(guro_train::build_task(&args.task, args.seed, args.seconds, None, args.task_config.as_deref())?);
     let device = Device::flex();
     let seeds: Vec<u64> = (0..args.episodes).map(|i| EVAL_SEED_BASE + args.seed * 1_000_000 + i).collect();
-    let (policy, target, space, evaluation): (String, Option<f64>, ActionSpace, Box<Evaluation<'_>>) =
-        if is_policy_file(&path) {
-            let (net, meta) = load_policy(&path, &device)?;
-            check_sizes(&path, (meta.config.obs_dim, meta.config.act_dim), task.as_ref())?;
-            let (algo, space) = (meta.algo.clone(), meta.action_space);
-            let run = move |task: &dyn Task, seeds: &[u64], log: Option<EvalLog<'_>>| {
-                evaluate_policy(&net, &meta, task, seeds, &device, log)
-            };
-            (algo, None, space, Box::new(run))
-        } else {
-            let (model, mut meta) = guro_dt::checkpoint::load(&path, &device)?;
-            if let Some(k) = meta.extra.get("eval_context").and_then(serde_json::Value::as_u64) {
-                // Online-DT acts with a shorter context than it was trained with
-                meta.config.context = k as usize;
-            }
-            check_sizes(&path, (meta.config.state_dim, meta.config.act_dim), task.as_ref())?;
-            let target = args
-                .target_return
-                .or_else(|| meta.extra.get("target_return").and_then(serde_json::Value::as_f64))
-                .unwrap_or(0.0);
-            let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
-            let action_space = ActionSpace::of_checkpoint(&meta)
-                .with_context(|| format!("'{}': bad action_space in the checkpoint metadata", path.display()))?;
-            let name = meta.extra.get("algo").and_then(serde_json::Value::as_str).unwrap_or("dt").to_string();
-            let run = move |task: &dyn Task, seeds: &[u64], log: Option<EvalLog<'_>>| {
-                evaluate(&model, &meta.config, &meta.normalizer, task, seeds, target, gamma, action_space, &device, log)
-            };
-            (name, Some(target), action_space, Box::new(run))
-        };
+    let trained = TrainedPolicy::load(&args.checkpoint, &device)?.with_target_return(args.target_return);
+    trained.check_task(task.as_ref())?;
+    let (path, target, space) = (trained.path().to_path_buf(), trained.target_return(), trained.action_space());
     let mut log = match &args.log {
         Some(p) => Some(RunLog::create(
             p,
@@ -98,12 +66,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         None => None,
     };
     let mut clock = 0;
-    let episodes = evaluation(
-        task.as_ref(),
-        &seeds,
-        log.as_mut().map(|l| EvalLog { log: l, episodes: usize::MAX, clock_ns: &mut clock, extra: json!({}) }),
-    )
-    .with_context(|| format!("evaluating '{}'", path.display()))?;
+    let episodes = trained
+        .evaluate(
+            task.as_ref(),
+            &seeds,
+            &device,
+            log.as_mut().map(|l| EvalLog { log: l, episodes: usize::MAX, clock_ns: &mut clock, extra: json!({}) }),
+        )
+        .with_context(|| format!("evaluating '{}'", path.display()))?;
     let log_path = match log {
         Some(l) => Some(l.finish()?.display().to_string()),
         None => None,
@@ -121,7 +91,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let report = EvalReport {
         task: task.name().into(),
         checkpoint: path.display().to_string(),
-        policy,
+        policy: trained.algo().to_string(),
         seed: args.seed,
         target_return: target,
         per_episode: episodes,
@@ -149,22 +119,4 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
     );
     report::emit(&human, &report, args.json)
-}
-
-/// An evaluation of a loaded policy: the task, the world seeds, the log.
-type Evaluation<'a> =
-    dyn FnOnce(&dyn Task, &[u64], Option<EvalLog<'_>>) -> guro_train::Result<Vec<EpisodeMetrics>> + 'a;
-
-/// A checkpoint whose observation and action sizes are not the task's is an error naming both.
-fn check_sizes(path: &std::path::Path, (obs, act): (usize, usize), task: &dyn Task) -> Result<()> {
-    if obs != task.obs_dim() || act != task.act_dim() {
-        anyhow::bail!(
-            "'{}' was trained for observations of {obs} and actions of {act}, but task '{}' has {} and {}",
-            path.display(),
-            task.name(),
-            task.obs_dim(),
-            task.act_dim()
-        );
-    }
-    Ok(())
 }

@@ -116,14 +116,19 @@ impl Controller for PolicyController<'_> {
     fn act(&mut self, task: &dyn Task, world: &mut World, action: &mut [f64]) -> std::result::Result<(), BoxError> {
         self.obs.resize(task.obs_dim(), 0.0);
         world.observe(task, &mut self.obs);
-        let mut o: Vec<f32> = self.obs.iter().map(|&v| v as f32).collect();
-        self.normalizer.apply(&mut o);
-        let a = values(self.policy.deterministic(matrix(o, 1, &self.device)));
-        let mut a: Vec<f64> = a.iter().map(|&v| f64::from(v)).collect();
+        let mut a = mlp_action(self.policy, self.normalizer, &self.device, &self.obs);
         self.space.execute(task, world.data().time(), &mut a);
         action.copy_from_slice(&a[..action.len()]);
         Ok(())
     }
+}
+
+/// The policy's deterministic output (tanh μ or clamped μ) for one raw observation, before its
+/// action space is applied.
+pub(crate) fn mlp_action(policy: &GaussianMlp, normalizer: &ObsNormalizer, device: &Device, obs: &[f64]) -> Vec<f64> {
+    let mut o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+    normalizer.apply(&mut o);
+    values(policy.deterministic(matrix(o, 1, device))).iter().map(|&v| f64::from(v)).collect()
 }
 
 /// The policy acting alone on one episode per world seed (see [`evaluate_controller`]).

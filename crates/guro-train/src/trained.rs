@@ -1,0 +1,279 @@
+//! A trained policy read from disk, whichever learner wrote it: GuRO's or Online-DT's Decision
+//! Transformer (`model.ckpt`) or a SAC/TRPO MLP (`policy.ckpt`), told apart by the file's
+//! header. It evaluates on held-out seeds ([`TrainedPolicy::evaluate`], what `guro eval` runs)
+//! or acts one step at a time ([`Acting`], what embedding code and the Python bindings use).
+//!
+//! # Example
+//! ```no_run
+//! use burn::tensor::Device;
+//! use guro_sim::{Task, World};
+//! use guro_train::TrainedPolicy;
+//!
+//! let device = Device::flex();
+//! let policy = TrainedPolicy::load("runs/flat".as_ref(), &device)?; // the run's best.ckpt
+//! let task = guro_sim::make_task("flat", 100)?;
+//! policy.check_task(task.as_ref())?;
+//! let mut acting = policy.acting(&device);
+//! let mut world = World::new(task.as_ref(), 100, 0);
+//! let (mut obs, mut reward) = (vec![0.0; task.obs_dim()], 0.0);
+//! for _ in 0..50 {
+//!     world.observe(task.as_ref(), &mut obs);
+//!     let action = acting.act(task.as_ref(), world.data().time(), &obs, reward);
+//!     reward = world.step_no_reset(task.as_ref(), &action).reward;
+//! }
+//! # Ok::<(), guro_train::TrainError>(())
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use burn::tensor::Device;
+use guro_dt::{Actor, CheckpointMeta, DecisionTransformer};
+use guro_sim::{EpisodeMetrics, Task};
+
+use crate::ActionSpace;
+use crate::baselines::nets::GaussianMlp;
+use crate::baselines::policy::{PolicyMeta, evaluate_policy, is_policy_file, load_policy, mlp_action};
+use crate::error::{Context, Result};
+use crate::eval::{EvalLog, evaluate};
+use guro_log::bail;
+
+/// A policy checkpoint, loaded.
+pub struct TrainedPolicy {
+    path: PathBuf,
+    kind: Kind,
+}
+
+enum Kind {
+    Dt {
+        model: Box<DecisionTransformer>,
+        meta: Box<CheckpointMeta>,
+        target: f64,
+        gamma: f64,
+        space: ActionSpace,
+        algo: String,
+    },
+    Mlp {
+        net: Box<GaussianMlp>,
+        meta: Box<PolicyMeta>,
+    },
+}
+
+impl std::fmt::Debug for TrainedPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TrainedPolicy").field("path", &self.path).field("algo", &self.algo()).finish_non_exhaustive()
+    }
+}
+
+impl TrainedPolicy {
+    /// Reads the checkpoint at `path` — a `model.ckpt` or `policy.ckpt`, a checkpoint folder
+    /// holding one (`checkpoints/iter-N`), or a run folder (its `checkpoints/best.ckpt`) —
+    /// building its network on `device`. A Decision Transformer is read with the context it
+    /// acts with (Online-DT's evaluation context), its return-to-go target and discount.
+    ///
+    /// # Errors
+    /// An unreadable, foreign, truncated or corrupt file, naming it.
+    pub fn load(path: &Path, device: &Device) -> Result<Self> {
+        let path = match path {
+            d if d.is_dir() => ["policy.ckpt", "model.ckpt", "checkpoints/best.ckpt"]
+                .iter()
+                .map(|f| d.join(f))
+                .find(|f| f.is_file())
+                .with_context(|| {
+                    format!(
+                        "'{}' holds no policy.ckpt, model.ckpt or checkpoints/best.ckpt (a checkpoint or a run folder was expected)",
+                        d.display()
+                    )
+                })?,
+            p => p.to_path_buf(),
+        };
+        let kind = if is_policy_file(&path) {
+            let (net, meta) = load_policy(&path, device)?;
+            Kind::Mlp { net: Box::new(net), meta: Box::new(meta) }
+        } else {
+            let (model, mut meta) = guro_dt::checkpoint::load(&path, device)?;
+            if let Some(k) = meta.extra.get("eval_context").and_then(serde_json::Value::as_u64) {
+                // Online-DT acts with a shorter context than it was trained with
+                meta.config.context = k as usize;
+            }
+            let target = meta.extra.get("target_return").and_then(serde_json::Value::as_f64).unwrap_or(0.0);
+            let gamma = meta.extra.get("gamma").and_then(serde_json::Value::as_f64).unwrap_or(0.99);
+            let space = ActionSpace::of_checkpoint(&meta)
+                .with_context(|| format!("'{}': bad action_space in the checkpoint metadata", path.display()))?;
+            let algo = meta.extra.get("algo").and_then(serde_json::Value::as_str).unwrap_or("dt").to_string();
+            Kind::Dt { model: Box::new(model), meta: Box::new(meta), target, gamma, space, algo }
+        };
+        Ok(Self { path, kind })
+    }
+
+    /// The file it was read from.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Which learner wrote it: `dt` (GuRO), `odt`, `sac` or `trpo`.
+    #[must_use]
+    pub fn algo(&self) -> &str {
+        match &self.kind {
+            Kind::Dt { algo, .. } => algo,
+            Kind::Mlp { meta, .. } => &meta.algo,
+        }
+    }
+
+    /// How its output is executed.
+    #[must_use]
+    pub fn action_space(&self) -> ActionSpace {
+        match &self.kind {
+            Kind::Dt { space, .. } => *space,
+            Kind::Mlp { meta, .. } => meta.action_space,
+        }
+    }
+
+    /// The return-to-go a Decision Transformer is conditioned on (`None` for an MLP).
+    #[must_use]
+    pub fn target_return(&self) -> Option<f64> {
+        match &self.kind {
+            Kind::Dt { target, .. } => Some(*target),
+            Kind::Mlp { .. } => None,
+        }
+    }
+
+    /// Conditions a Decision Transformer on `target` instead of its stored target (an MLP
+    /// ignores it).
+    #[must_use]
+    pub fn with_target_return(mut self, target: Option<f64>) -> Self {
+        if let (Kind::Dt { target: t, .. }, Some(v)) = (&mut self.kind, target) {
+            *t = v;
+        }
+        self
+    }
+
+    /// (observation size, action size) it was trained for.
+    #[must_use]
+    pub fn sizes(&self) -> (usize, usize) {
+        match &self.kind {
+            Kind::Dt { meta, .. } => (meta.config.state_dim, meta.config.act_dim),
+            Kind::Mlp { meta, .. } => (meta.config.obs_dim, meta.config.act_dim),
+        }
+    }
+
+    /// A policy whose observation and action sizes are not `task`'s is an error naming both.
+    ///
+    /// # Errors
+    /// The sizes differ.
+    pub fn check_task(&self, task: &dyn Task) -> Result<()> {
+        let (obs, act) = self.sizes();
+        if obs != task.obs_dim() || act != task.act_dim() {
+            bail!(
+                "'{}' was trained for observations of {obs} and actions of {act}, but task '{}' has {} and {}",
+                self.path.display(),
+                task.name(),
+                task.obs_dim(),
+                task.act_dim()
+            );
+        }
+        Ok(())
+    }
+
+    /// One episode of `task` per world seed in `seeds` with the policy acting alone (see
+    /// [`evaluate`] and [`evaluate_policy`]).
+    ///
+    /// # Errors
+    /// Log write errors.
+    pub fn evaluate(
+        &self,
+        task: &dyn Task,
+        seeds: &[u64],
+        device: &Device,
+        log: Option<EvalLog<'_>>,
+    ) -> Result<Vec<EpisodeMetrics>> {
+        match &self.kind {
+            Kind::Dt { model, meta, target, gamma, space, .. } => {
+                evaluate(model, &meta.config, &meta.normalizer, task, seeds, *target, *gamma, *space, device, log)
+            }
+            Kind::Mlp { net, meta } => evaluate_policy(net, meta, task, seeds, device, log),
+        }
+    }
+
+    /// The policy acting one control step at a time, from the start of an episode.
+    #[must_use]
+    pub fn acting(&self, device: &Device) -> Acting {
+        let mind = match &self.kind {
+            Kind::Dt { model, meta, target, gamma, .. } => Mind::Dt {
+                actor: Box::new(
+                    Actor::new(model.as_ref().clone(), meta.normalizer.clone(), &meta.config, *target as f32, device)
+                        .with_discount(*gamma as f32),
+                ),
+                target: *target,
+            },
+            Kind::Mlp { net, meta } => Mind::Mlp { net: net.clone(), normalizer: meta.normalizer.clone() },
+        };
+        Acting { mind, space: self.action_space(), device: device.clone() }
+    }
+}
+
+/// A [`TrainedPolicy`] acting step by step: a Decision Transformer keeps its context (the last
+/// K observations, actions and returns-to-go) between calls; an MLP is memoryless.
+pub struct Acting {
+    mind: Mind,
+    space: ActionSpace,
+    device: Device,
+}
+
+enum Mind {
+    Dt { actor: Box<Actor>, target: f64 },
+    Mlp { net: Box<GaussianMlp>, normalizer: guro_dt::ObsNormalizer },
+}
+
+impl std::fmt::Debug for Acting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Acting").field("space", &self.space).finish_non_exhaustive()
+    }
+}
+
+impl Acting {
+    /// Starts a new episode (a Decision Transformer forgets its context and is conditioned on
+    /// its target again).
+    pub fn reset(&mut self) {
+        if let Mind::Dt { actor, target } = &mut self.mind {
+            actor.reset(*target as f32);
+        }
+    }
+
+    /// The action to execute for `observation` at episode time `time` (s), `reward` being the
+    /// reward of the previous step (0 at the first): the deterministic output, read in the
+    /// policy's action space — what [`TrainedPolicy::evaluate`] executes.
+    ///
+    /// # Panics
+    /// If `observation` does not have the policy's observation size (check it first with
+    /// [`TrainedPolicy::sizes`]).
+    pub fn act(&mut self, task: &dyn Task, time: f64, observation: &[f64], reward: f64) -> Vec<f64> {
+        let mut a = match &mut self.mind {
+            Mind::Dt { actor, .. } => actor.act(observation, reward),
+            Mind::Mlp { net, normalizer } => mlp_action(net, normalizer, &self.device, observation),
+        };
+        self.space.execute(task, time, &mut a);
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_that_is_neither_checkpoint_is_refused_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("junk.ckpt");
+        std::fs::write(&path, b"not a checkpoint").unwrap();
+        let err = TrainedPolicy::load(&path, &Device::flex()).unwrap_err().to_string();
+        assert!(err.contains("junk.ckpt"), "{err}");
+    }
+
+    #[test]
+    fn a_folder_without_a_checkpoint_says_what_it_looked_for() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = TrainedPolicy::load(dir.path(), &Device::flex()).unwrap_err().to_string();
+        assert!(err.contains("checkpoints/best.ckpt") && err.contains(&dir.path().display().to_string()), "{err}");
+    }
+}
