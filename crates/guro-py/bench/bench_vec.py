@@ -27,7 +27,7 @@ def main() -> None:
 
     envs = guro.make_vec(args.task, num_envs=args.worlds, seed=0)
     envs.reset(seed=0)
-    core = envs._core
+    core = envs._core.task
     steps = round(args.seconds / core.ctrl_dt)
     actions = np.zeros(envs.action_space.shape)
     rates = []

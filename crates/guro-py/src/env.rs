@@ -110,51 +110,16 @@ impl Env {
         Ok(lock(&self.state)?.world.episode_step())
     }
 
+    /// The task it runs.
+    #[getter]
+    fn task(&self) -> crate::task::TaskInfo {
+        crate::task::TaskInfo::of(&self.task)
+    }
+
     /// Metrics of the episode so far (JSON), as if it ended now without a fall.
     fn metrics(&self) -> PyResult<String> {
         let s = lock(&self.state)?;
         serde_json::to_string(&s.world.metrics(self.task.as_ref(), false)).map_err(crate::bad_input)
-    }
-
-    #[getter]
-    fn name(&self) -> &str {
-        self.task.name()
-    }
-
-    #[getter]
-    fn description(&self) -> &str {
-        self.task.description()
-    }
-
-    #[getter]
-    fn obs_dim(&self) -> usize {
-        self.task.obs_dim()
-    }
-
-    #[getter]
-    fn act_dim(&self) -> usize {
-        self.task.act_dim()
-    }
-
-    #[getter]
-    fn state_dim(&self) -> usize {
-        guro_sim::state::state_size(self.task.model())
-    }
-
-    #[getter]
-    fn ctrl_dt(&self) -> f64 {
-        self.task.ctrl_dt()
-    }
-
-    #[getter]
-    fn max_steps(&self) -> usize {
-        self.task.max_steps()
-    }
-
-    /// The task's resolved configuration (JSON).
-    #[getter]
-    fn config(&self) -> PyResult<String> {
-        serde_json::to_string(self.task.config()).map_err(crate::bad_input)
     }
 }
 
@@ -201,25 +166,10 @@ impl VecEnv {
         Ok(Self { task, worlds: Mutex::new(worlds) })
     }
 
+    /// The task it runs.
     #[getter]
-    fn obs_dim(&self) -> usize {
-        self.task.obs_dim()
-    }
-
-    #[getter]
-    fn act_dim(&self) -> usize {
-        self.task.act_dim()
-    }
-
-    #[getter]
-    fn ctrl_dt(&self) -> f64 {
-        self.task.ctrl_dt()
-    }
-
-    /// Physics steps per control step.
-    #[getter]
-    fn substeps(&self) -> usize {
-        self.task.substeps()
+    fn task(&self) -> crate::task::TaskInfo {
+        crate::task::TaskInfo::of(&self.task)
     }
 
     /// Number of worlds.

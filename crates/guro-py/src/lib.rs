@@ -13,6 +13,7 @@
 
 pub mod env;
 pub mod policy;
+pub mod task;
 pub mod teacher;
 
 use std::sync::{Mutex, MutexGuard};
@@ -27,6 +28,7 @@ fn _guro(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MUJOCO_VERSION", guro_sim::mujoco_version())?;
     m.add("TASK_NAMES", guro_sim::TASK_NAMES.to_vec())?;
+    m.add_class::<task::TaskInfo>()?;
     m.add_class::<env::Env>()?;
     m.add_class::<env::VecEnv>()?;
     m.add_class::<teacher::Mppi>()?;
@@ -34,24 +36,9 @@ fn _guro(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// An error and its causes in one line, a cause left out where the message already quotes it.
-fn message(err: &(dyn std::error::Error + 'static)) -> String {
-    let mut out = err.to_string();
-    let mut source = err.source();
-    while let Some(s) = source {
-        let text = s.to_string();
-        if !out.contains(&text) {
-            out.push_str(": ");
-            out.push_str(&text);
-        }
-        source = s.source();
-    }
-    out
-}
-
 /// A bad argument: `ValueError` with the Rust message.
 fn bad_input(err: impl std::error::Error + 'static) -> PyErr {
-    PyValueError::new_err(message(&err))
+    PyValueError::new_err(guro_log::error_chain(&err))
 }
 
 /// Locks an object's state (a panic elsewhere poisons it: then it is unusable, never wrong).

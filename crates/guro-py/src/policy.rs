@@ -71,6 +71,12 @@ impl Policy {
         Ok(to_bytes(py, &action))
     }
 
+    /// The task it runs.
+    #[getter]
+    fn task(&self) -> crate::task::TaskInfo {
+        crate::task::TaskInfo::of(&self.task)
+    }
+
     /// Which learner wrote it: `dt`, `odt`, `sac` or `trpo`.
     #[getter]
     fn algo(&self) -> &str {
@@ -90,16 +96,6 @@ impl Policy {
     #[getter]
     fn target_return(&self) -> Option<f64> {
         self.trained.target_return()
-    }
-
-    #[getter]
-    fn obs_dim(&self) -> usize {
-        self.task.obs_dim()
-    }
-
-    #[getter]
-    fn act_dim(&self) -> usize {
-        self.task.act_dim()
     }
 
     /// The file read.

@@ -84,7 +84,7 @@ impl Mppi {
         guro_sim::state::restore(scratch, &state).map_err(bad_input)?;
         let plan = py
             .detach(|| planner.plan(scratch, &last).cloned())
-            .map_err(|e| PyValueError::new_err(crate::message(&e)))?;
+            .map_err(|e| PyValueError::new_err(guro_log::error_chain(&e)))?;
         Ok((
             to_bytes(py, &plan.action),
             to_bytes(py, &plan.actions),
@@ -102,6 +102,12 @@ impl Mppi {
         Ok(())
     }
 
+    /// The task it runs.
+    #[getter]
+    fn task(&self) -> crate::task::TaskInfo {
+        crate::task::TaskInfo::of(&self.task)
+    }
+
     /// The resolved settings (JSON).
     #[getter]
     fn config(&self) -> PyResult<String> {
@@ -111,20 +117,5 @@ impl Mppi {
     #[getter]
     fn horizon(&self) -> usize {
         self.config.horizon
-    }
-
-    #[getter]
-    fn act_dim(&self) -> usize {
-        self.task.act_dim()
-    }
-
-    #[getter]
-    fn obs_dim(&self) -> usize {
-        self.task.obs_dim()
-    }
-
-    #[getter]
-    fn state_dim(&self) -> usize {
-        guro_sim::state::state_size(self.task.model())
     }
 }

@@ -15,7 +15,7 @@ import guro
 def test_check_env_passes_on_every_task(task):
     env = guro.make(task, seed=1, seconds=0.5)
     check_env(env, skip_render_check=True)
-    assert env.observation_space.shape == (env.unwrapped._core.obs_dim,)
+    assert env.observation_space.shape == (env.unwrapped._core.task.obs_dim,)
     assert env.action_space.shape == (12,)
 
 

@@ -50,30 +50,31 @@ class GuroEnv(gym.Env):
         self._core = _guro.Env(task, seed, seconds, file, text, robot)
         self.task, self.task_seed, self.seconds = task, seed, seconds
         self.task_config, self.robot = task_config, robot
+        info = self._core.task
         self.render_mode = None
-        self.metadata = {"render_modes": [], "render_fps": round(1.0 / self._core.ctrl_dt)}
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self._core.obs_dim,), np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float64)
+        self.metadata = {"render_modes": [], "render_fps": round(1.0 / info.ctrl_dt)}
+        self.observation_space = spaces.Box(-np.inf, np.inf, (info.obs_dim,), np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (info.act_dim,), np.float64)
 
     @property
     def description(self) -> str:
         """What the task asks of the robot."""
-        return self._core.description
+        return self._core.task.description
 
     @property
     def ctrl_dt(self) -> float:
         """Control period (s)."""
-        return self._core.ctrl_dt
+        return self._core.task.ctrl_dt
 
     @property
     def max_steps(self) -> int:
         """Control steps in a full episode."""
-        return self._core.max_steps
+        return self._core.task.max_steps
 
     @property
     def config(self) -> Dict[str, Any]:
         """The task's resolved configuration (guro_sim::LocomotionConfig)."""
-        return json.loads(self._core.config)
+        return json.loads(self._core.task.config)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         super().reset(seed=seed)
@@ -90,7 +91,7 @@ class GuroEnv(gym.Env):
 
     def state(self) -> np.ndarray:
         """The full simulation state (MuJoCo's mjSTATE_INTEGRATION), what ``Mppi.plan`` takes."""
-        return array(self._core.state(), (self._core.state_dim,))
+        return array(self._core.state(), (self._core.task.state_dim,))
 
     def last_action(self) -> np.ndarray:
         """The action applied in the previous control step (zeros at an episode's start)."""
@@ -126,7 +127,7 @@ class GuroVectorEnv(VectorEnv):
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         file, text = overrides(task_config, "task_config")
         self._core = _guro.VecEnv(task, [seed + i for i in range(num_envs)], seconds, seed, file, text, robot)
-        probe = self._core
+        probe = self._core.task
         self.task, self.num_envs = task, num_envs
         self.render_mode = None
         self.metadata = {**self.metadata, "render_fps": round(1.0 / probe.ctrl_dt)}

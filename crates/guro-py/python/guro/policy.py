@@ -60,9 +60,9 @@ class Policy:
     def act(self, observation, reward: float, time: float) -> np.ndarray:
         """The action for `observation` at episode time `time` (s, ``info["time"]``); `reward`
         is the reward of the previous step (0 at the first)."""
-        core = self._core
-        data = floats("observation", observation, (core.obs_dim,))
-        return array(core.act(data, float(reward), float(time)), (core.act_dim,))
+        core, task = self._core, self._core.task
+        data = floats("observation", observation, (task.obs_dim,))
+        return array(core.act(data, float(reward), float(time)), (task.act_dim,))
 
 
 def load_policy(

@@ -74,17 +74,17 @@ class Mppi:
     def plan(self, state, last_action=None) -> Plan:
         """Plans from `state` (``GuroEnv.state()``); `last_action` is the action applied in the
         previous control step (``GuroEnv.last_action()``; zeros if omitted)."""
-        core = self._core
-        last = None if last_action is None else floats("last_action", last_action, (core.act_dim,))
+        core, task = self._core, self._core.task
+        last = None if last_action is None else floats("last_action", last_action, (task.act_dim,))
         action, actions, states, observations, costs, base_path, steps = core.plan(
-            floats("state", state, (core.state_dim,)), last
+            floats("state", state, (task.state_dim,)), last
         )
         t = core.horizon
         return Plan(
-            action=array(action, (core.act_dim,)),
-            actions=array(actions, (t, core.act_dim)),
-            states=array(states, (t + 1, core.state_dim)),
-            observations=array(observations, (t + 1, core.obs_dim)),
+            action=array(action, (task.act_dim,)),
+            actions=array(actions, (t, task.act_dim)),
+            states=array(states, (t + 1, task.state_dim)),
+            observations=array(observations, (t + 1, task.obs_dim)),
             costs=array(costs, (t,)),
             base_path=array(base_path, (t + 1, 3)),
             physics_steps=int(steps),
