@@ -77,10 +77,14 @@ struct Overrides {
 
 impl Overrides {
     /// `defaults` with the overrides laid over them.
-    fn apply<T: serde::Serialize + serde::de::DeserializeOwned>(&self, defaults: &T, what: &str) -> PyResult<T> {
+    fn apply<T: Clone + serde::Serialize + serde::de::DeserializeOwned>(
+        &self,
+        defaults: &T,
+        what: &str,
+    ) -> PyResult<T> {
         let mut out = match &self.file {
             Some(path) => guro_train::overlay_file(defaults, std::path::Path::new(path)).map_err(bad_input)?,
-            None => guro_train::overlay(defaults, "", what).map_err(bad_input)?,
+            None => defaults.clone(),
         };
         if let Some(json) = &self.json {
             let value: serde_json::Value = serde_json::from_str(json).map_err(bad_input)?;

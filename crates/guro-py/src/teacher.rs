@@ -2,9 +2,8 @@
 
 use std::sync::{Arc, Mutex};
 
-use guro_mpc::MppiConfig;
+use guro_mpc::{MppiConfig, Planner as _};
 use guro_sim::{Data, LocomotionTask, Task, new_data};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
@@ -29,7 +28,6 @@ type PlanResult<'py> = (
 #[pyclass(module = "guro._guro", frozen)]
 pub struct Mppi {
     task: Arc<LocomotionTask>,
-    config: MppiConfig,
     state: Mutex<Planning>,
 }
 
@@ -62,10 +60,10 @@ impl Mppi {
         let mut config =
             Overrides { file: config_file, json: settings_json }.apply(&MppiConfig::default(), "MPPI settings")?;
         config.seed = seed;
-        config.validate().map_err(bad_input)?;
-        let planner = guro_mpc::Mppi::new(task.clone(), config.clone()).map_err(bad_input)?;
+        // validates the settings, and resolves the ones that depend on others (the knots)
+        let planner = guro_mpc::Mppi::new(task.clone(), config).map_err(bad_input)?;
         let scratch = new_data(task.model());
-        Ok(Self { task, config, state: Mutex::new(Planning { planner, scratch }) })
+        Ok(Self { task, state: Mutex::new(Planning { planner, scratch }) })
     }
 
     /// Plans from `state` (an `Env.state()`), `last_action` being the action applied in the
@@ -82,9 +80,8 @@ impl Mppi {
         let mut s = lock(&self.state)?;
         let Planning { planner, scratch } = &mut *s;
         guro_sim::state::restore(scratch, &state).map_err(bad_input)?;
-        let plan = py
-            .detach(|| planner.plan(scratch, &last).cloned())
-            .map_err(|e| PyValueError::new_err(guro_log::error_chain(&e)))?;
+        py.detach(|| planner.plan(scratch, &last).map(|_| ())).map_err(bad_input)?;
+        let plan = planner.last_plan();
         Ok((
             to_bytes(py, &plan.action),
             to_bytes(py, &plan.actions),
@@ -108,14 +105,15 @@ impl Mppi {
         crate::task::TaskInfo::of(&self.task)
     }
 
-    /// The resolved settings (JSON).
+    /// The settings the planner runs with (JSON).
     #[getter]
     fn config(&self) -> PyResult<String> {
-        serde_json::to_string(&self.config).map_err(bad_input)
+        serde_json::to_string(lock(&self.state)?.planner.config()).map_err(bad_input)
     }
 
+    /// Planning horizon T (control steps).
     #[getter]
-    fn horizon(&self) -> usize {
-        self.config.horizon
+    fn horizon(&self) -> PyResult<usize> {
+        Ok(lock(&self.state)?.planner.config().horizon)
     }
 }

@@ -21,6 +21,13 @@ _NO_RENDERER = (
 )
 
 
+def _spaces(task: "_guro.TaskInfo"):
+    """(observation space, action space, frames per second) of one world of `task`."""
+    obs = spaces.Box(-np.inf, np.inf, (task.obs_dim,), np.float64)
+    act = spaces.Box(-1.0, 1.0, (task.act_dim,), np.float64)
+    return obs, act, round(1.0 / task.ctrl_dt)
+
+
 class GuroEnv(gym.Env):
     """One AlienGo world of a GuRO-rs task (``guro.TASK_NAMES``) as a ``gymnasium.Env``.
 
@@ -50,11 +57,9 @@ class GuroEnv(gym.Env):
         self._core = _guro.Env(task, seed, seconds, file, text, robot)
         self.task, self.task_seed, self.seconds = task, seed, seconds
         self.task_config, self.robot = task_config, robot
-        info = self._core.task
         self.render_mode = None
-        self.metadata = {"render_modes": [], "render_fps": round(1.0 / info.ctrl_dt)}
-        self.observation_space = spaces.Box(-np.inf, np.inf, (info.obs_dim,), np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (info.act_dim,), np.float64)
+        self.observation_space, self.action_space, fps = _spaces(self._core.task)
+        self.metadata = {"render_modes": [], "render_fps": fps}
 
     @property
     def description(self) -> str:
@@ -127,15 +132,13 @@ class GuroVectorEnv(VectorEnv):
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         file, text = overrides(task_config, "task_config")
         self._core = _guro.VecEnv(task, [seed + i for i in range(num_envs)], seconds, seed, file, text, robot)
-        probe = self._core.task
         self.task, self.num_envs = task, num_envs
         self.render_mode = None
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / probe.ctrl_dt)}
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (probe.obs_dim,), np.float64)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (probe.act_dim,), np.float64)
+        self.single_observation_space, self.single_action_space, fps = _spaces(self._core.task)
+        self.metadata = {**self.metadata, "render_fps": fps}
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._obs_shape = (num_envs, probe.obs_dim)
+        self._obs_shape = (num_envs, *self.single_observation_space.shape)
 
     def reset(self, *, seed: Union[None, int, Iterable[int]] = None, options: Optional[Dict[str, Any]] = None):
         if seed is None:
