@@ -273,6 +273,20 @@ fn config_errors_name_the_key() {
 }
 
 #[test]
+fn a_diverging_entropy_dual_stops_the_run_naming_the_setting() {
+    // δ_H far above any entropy the policy has and a huge η_β: Eq. (dual) sends α = e^β to
+    // infinity on the first update
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("diverge.toml");
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    std::fs::write(&config, format!("{smoke}\n[optim.dual]\ntarget_entropy = 100.0\nlr = 1000.0\n")).unwrap();
+    let out = tmp.path().join("run");
+    let e = failure(&["train", "--task", "flat", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(e.contains("diverged at iteration 1, update 1") && e.contains("[optim.dual] lr"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
 fn unwritable_out_fails_before_any_work() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("a-file");

@@ -91,8 +91,6 @@ pub struct StepReport {
     pub kl: f64,
     /// L(θ) before the step.
     pub loss_before: f64,
-    /// L after the step (Riemannian; NaN for Adam and SGD, where it is not measured).
-    pub loss_after: f64,
     /// α used in the loss.
     pub alpha: f64,
     /// Mean policy entropy before the step.
@@ -205,7 +203,6 @@ impl RiemannianTrustRegion {
             let last = found.map_or(start * c.powi(backtracks.saturating_sub(1) as i32), |(eta, _)| eta);
             self.start_ratio = adaptive_start(last / boundary, c);
         }
-        let loss_after = objective.loss(&model, alpha, self.dual.target_entropy).into_scalar::<f32>() as f64;
         let (accepted, (step_size, kl)) = (found.is_some(), found.unwrap_or((0.0, 0.0)));
         let report = StepReport {
             accepted,
@@ -213,7 +210,6 @@ impl RiemannianTrustRegion {
             step_size,
             kl,
             loss_before,
-            loss_after,
             alpha,
             entropy,
             metric: self.metric.stats(),
@@ -376,15 +372,12 @@ impl Optimizer {
                 let grads = GradientsParams::from_grads(loss.backward(), &model);
                 let model = optim.step(*lr, model, grads);
                 let kl = objective.kl_from_reference(&model);
-                // not measured for Adam / SGD (it would cost a forward pass per iteration)
-                let loss_after = f64::NAN;
                 let report = StepReport {
                     accepted: true,
                     backtracks: 0,
                     step_size: *lr,
                     kl,
                     loss_before,
-                    loss_after,
                     alpha,
                     entropy,
                     metric: MetricStats::default(),

@@ -24,7 +24,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use crate::error::Result;
+use crate::error::{Result, TrainError};
 use burn::module::Module;
 use burn::tensor::Device;
 use guro_dt::{
@@ -274,7 +274,9 @@ impl Trainer {
         let t_learn = Instant::now();
         let mut reports = Vec::with_capacity(cfg.updates_per_iteration);
         for u in 0..cfg.updates_per_iteration {
-            reports.push(self.update(mix(self.seed, k as u64, u as u64 + 2)));
+            let report = self.update(mix(self.seed, k as u64, u as u64 + 2));
+            diverged(&report, &cfg).map_err(|what| TrainError::Diverged { iteration: k, update: u + 1, what })?;
+            reports.push(report);
         }
         self.progress.timers.learn_s += t_learn.elapsed().as_secs_f64();
 
@@ -603,4 +605,21 @@ impl crate::Report for IterationRecord {
     fn set_timers(&mut self, timers: Timers) {
         self.timers = timers;
     }
+}
+
+/// Why an update's report shows a run that can no longer learn (a non-finite α or loss: every
+/// later direction would be non-finite and every step rejected), or `Ok` when it can.
+fn diverged(report: &StepReport, config: &TrainConfig) -> std::result::Result<(), String> {
+    if !report.alpha.is_finite() {
+        let lr = config.optim.dual.lr;
+        return Err(format!(
+            "the entropy dual's α = e^β is {} (the policy's entropy {:.3} against δ_H {}); Eq. (dual) grows β by \
+             η_β·α·(δ_H − H) per update, so lower [optim.dual] lr (now {lr})",
+            report.alpha, report.entropy, config.optim.dual.target_entropy
+        ));
+    }
+    if !report.loss_before.is_finite() {
+        return Err(format!("the loss L(θ) is {} (α = {})", report.loss_before, report.alpha));
+    }
+    Ok(())
 }

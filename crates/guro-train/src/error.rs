@@ -30,6 +30,16 @@ pub enum TrainError {
     /// JSON encoding.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// An optimiser update produced a non-finite value, so the run would go on without learning.
+    #[error("training diverged at iteration {iteration}, update {update}: {what}")]
+    Diverged {
+        /// The iteration k.
+        iteration: usize,
+        /// The update within it (from 1).
+        update: usize,
+        /// What became non-finite, and what to change.
+        what: String,
+    },
 }
 
 /// `Result` with [`TrainError`].
