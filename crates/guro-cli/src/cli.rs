@@ -452,8 +452,13 @@ pub struct MpcArgs {
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=256))]
     pub threads: Option<u64>,
     /// Write an MCAP log (with /mpc/plan and the planned base path in /scene).
-    #[arg(long, value_name = "FILE.mcap")]
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "realtime")]
     pub log: Option<PathBuf>,
+    /// Plan on a thread of its own while the world steps at wall-clock pace (MJPC's
+    /// asynchronous mode): each control step applies the newest plan's action for that time,
+    /// however old the plan is. Without it the world waits for every plan, as in training.
+    #[arg(long)]
+    pub realtime: bool,
     /// Print a JSON object as the last line of stdout.
     #[arg(long)]
     pub json: bool,

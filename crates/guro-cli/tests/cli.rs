@@ -180,6 +180,34 @@ fn mpc_json_has_the_episode_metrics_and_timing() {
     assert!(["/mpc/plan", "/sim/state", "/scene"].iter().all(|t| topics.contains_key(*t)), "{topics:?}");
 }
 
+#[test]
+fn mpc_realtime_paces_the_world_and_reports_its_plans() {
+    let start = std::time::Instant::now();
+    let v = run_json(&[
+        "mpc",
+        "--task",
+        "flat",
+        "--seconds",
+        "0.4",
+        "--samples",
+        "8",
+        "--horizon",
+        "5",
+        "--realtime",
+        "--json",
+    ]);
+    let wall = start.elapsed().as_secs_f64();
+    assert_eq!(v["length"], 20);
+    let r = &v["realtime"];
+    let plans = r["plans"].as_u64().unwrap();
+    assert!((1..=20).contains(&plans), "{v}");
+    assert!(r["plan_age_ms_median"].as_f64().unwrap() >= 0.0, "{v}");
+    // the world waits for the wall clock: 20 control steps of 20 ms take at least 0.38 s
+    assert!(wall >= 0.38, "{wall} s");
+    let e = stderr_of_failure(guro().args(["mpc", "--task", "flat", "--realtime", "--log", "x.mcap"]));
+    assert!(e.contains("--realtime") && e.contains("--log"), "{e}");
+}
+
 /// A long `guro mpc --log` killed with SIGKILL mid-episode leaves a log that reads and
 /// replays up to its last complete chunk.
 #[test]

@@ -7,6 +7,8 @@
 //!
 //! [`Planner`] is the interface (plan, last plan, reset); MPPI implements it and, as every
 //! planner should, guro-sim's `Controller`, so `guro_sim::run_episode` drives it.
+//! [`RealtimePlanner`] runs any planner on its own thread beside a world that does not wait
+//! for it (MJPC's asynchronous mode, for real-time use; training plans synchronously).
 //!
 //! The planner sees only `&dyn Task` (MJPC's separation): costs are the task's stage cost ℓ
 //! (the negative reward) plus its terminal cost. See [`mppi`] for the algorithm and
@@ -36,12 +38,14 @@ mod config;
 pub mod crawl;
 pub mod mppi;
 mod planner;
+mod realtime;
 pub mod spline;
 
 pub use config::{Interpolation, MppiConfig};
 pub use crawl::{CrawlConfig, ForceCrawl};
 pub use mppi::{IterationStats, Mppi, Plan, PlanTimings};
 pub use planner::Planner;
+pub use realtime::{RealtimePlanner, TimedPlan};
 
 /// Errors of the planner.
 #[derive(Debug, thiserror::Error)]
@@ -57,6 +61,9 @@ pub enum MpcError {
     /// The robot model does not fit a controller (a missing body, an actuator of another kind).
     #[error("robot model: {0}")]
     Robot(String),
+    /// The real-time planner's thread could not start, or stopped on an error (its message).
+    #[error("real-time planner: {0}")]
+    Realtime(String),
     /// An input has the wrong length.
     #[error("{name} has length {got}, expected {expected}")]
     Shape {

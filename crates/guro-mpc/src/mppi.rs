@@ -289,12 +289,26 @@ impl Mppi {
     /// # Errors
     /// [`MpcError::Shape`] when `last_action` has the wrong length.
     pub fn plan(&mut self, data: &Data, last_action: &[f64]) -> Result<&Plan, MpcError> {
+        self.plan_after(data, last_action, 1)
+    }
+
+    /// [`Mppi::plan`] when `steps` control steps have passed since the last plan: the warm
+    /// start is shifted by `steps` (0: planned again from the same time) instead of one, so
+    /// that it stays aligned with the clock when planning runs beside a world that does not
+    /// wait for it ([`RealtimePlanner`](crate::RealtimePlanner)). `plan_after(data, a, 1)` is
+    /// `plan(data, a)`.
+    ///
+    /// # Errors
+    /// As [`Mppi::plan`].
+    pub fn plan_after(&mut self, data: &Data, last_action: &[f64], steps: usize) -> Result<&Plan, MpcError> {
         if last_action.len() != self.act_dim {
             return Err(MpcError::Shape { name: "last_action", expected: self.act_dim, got: last_action.len() });
         }
         data.read_state_into(state::STATE_SPEC, &mut self.root);
         if self.warm {
-            shift(&mut self.nominal, self.act_dim);
+            for _ in 0..steps.min(self.config.horizon) {
+                shift(&mut self.nominal, self.act_dim);
+            }
         }
         // The task's feedforward for each step of the horizon; the plan is prior + residual.
         let (a, dt, t0) = (self.act_dim, self.task.ctrl_dt(), data.time());
@@ -519,6 +533,10 @@ fn rollout(
 impl Planner for Mppi {
     fn plan(&mut self, data: &Data, last_action: &[f64]) -> Result<&Plan, MpcError> {
         Mppi::plan(self, data, last_action)
+    }
+
+    fn plan_after(&mut self, data: &Data, last_action: &[f64], steps: usize) -> Result<&Plan, MpcError> {
+        Mppi::plan_after(self, data, last_action, steps)
     }
 
     fn last_plan(&self) -> &Plan {

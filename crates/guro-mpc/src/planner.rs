@@ -33,6 +33,18 @@ pub trait Planner {
     /// Inputs of the wrong size, or whatever stops the planner.
     fn plan(&mut self, data: &Data, last_action: &[f64]) -> Result<&Plan, MpcError>;
 
+    /// Plans from `data` when `steps` control steps have passed since the last call (more
+    /// than one when the planner runs beside a world that does not wait for it, as in
+    /// [`RealtimePlanner`](crate::RealtimePlanner)); a planner that warm-starts shifts its
+    /// previous plan by that much. The default ignores `steps` and calls [`Planner::plan`].
+    ///
+    /// # Errors
+    /// As [`Planner::plan`].
+    fn plan_after(&mut self, data: &Data, last_action: &[f64], steps: usize) -> Result<&Plan, MpcError> {
+        let _ = steps;
+        self.plan(data, last_action)
+    }
+
     /// The plan of the last call to [`Planner::plan`].
     fn last_plan(&self) -> &Plan;
 

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use guro_mpc::{Interpolation, Mppi, MppiConfig, spline};
+use guro_mpc::{Interpolation, MpcError, Mppi, MppiConfig, RealtimePlanner, spline};
 use guro_sim::mujoco_rs::prelude::*;
 use guro_sim::{Data, SimRng, Task, make_task, new_data};
 
@@ -192,6 +192,77 @@ fn warm_start_shift_is_exact() {
     // and the shift itself: step t takes step t + 1, the last repeats
     assert_eq!(&expected[..first.len() - 2], &first[2..]);
     assert_eq!(&expected[first.len() - 2..], &first[first.len() - 2..]);
+}
+
+#[test]
+fn plan_after_shifts_the_warm_start_by_the_steps_that_passed() {
+    let task: Arc<dyn Task> = Arc::new(PointMass::new());
+    let data = new_data(task.model());
+    // a structured nominal first, then the single-sample planner keeps it (see above)
+    let mut mppi = Mppi::new(task.clone(), MppiConfig { samples: 1, ..exact(0.0) }).unwrap();
+    let p1 = mppi.plan(&data, &[0.0, 0.0]).unwrap().actions.clone();
+    let p2 = mppi.plan_after(&data, &[0.0, 0.0], 3).unwrap().actions.clone();
+    let mut shifted = p1.clone();
+    for _ in 0..3 {
+        spline::shift(&mut shifted, 2);
+    }
+    assert_eq!(p2, shifted);
+    // 0 steps: planned again from the same time, nothing shifted
+    let p3 = mppi.plan_after(&data, &[0.0, 0.0], 0).unwrap().actions.clone();
+    assert_eq!(p3, p2);
+    // and 1 step is plan() exactly
+    let mut a = Mppi::new(task.clone(), exact(0.0)).unwrap();
+    let mut b = Mppi::new(task.clone(), exact(0.0)).unwrap();
+    for _ in 0..3 {
+        let x = a.plan(&data, &[0.1, -0.1]).unwrap().actions.clone();
+        let y = b.plan_after(&data, &[0.1, -0.1], 1).unwrap().actions.clone();
+        assert_eq!(x, y);
+    }
+}
+
+#[test]
+fn the_realtime_planner_applies_the_newest_plan_for_the_time_asked() {
+    let task: Arc<dyn Task> = Arc::new(PointMass::new());
+    let mppi = Mppi::new(task.clone(), MppiConfig { samples: 8, ..exact(0.0) }).unwrap();
+    let planner = RealtimePlanner::spawn(mppi, task.as_ref(), Some(1)).unwrap();
+    let wait = std::time::Duration::from_secs(60);
+    let mut out = [0.0; 2];
+    assert_eq!(planner.action(0.0, &mut out).unwrap(), None, "no plan before the first state");
+    let mut data = new_data(task.model());
+    planner.observe(&data, &[0.0, 0.0]);
+    assert!(planner.wait_for_plan(0, wait).unwrap());
+    let plan = planner.latest().unwrap();
+    assert_eq!((plan.time, plan.count, plan.actions.len()), (0.0, 1, 20 * 2));
+    let dt = task.ctrl_dt();
+    // zero-order hold: step ⌊(t − t₀)/Δt⌋, the last step past the horizon
+    for (t, k) in [(0.0, 0), (dt, 1), (2.5 * dt, 2), (19.0 * dt, 19), (100.0 * dt, 19)] {
+        let age = planner.action(t, &mut out).unwrap().unwrap();
+        assert!((age - t).abs() < 1e-12);
+        assert_eq!(out, [plan.actions[2 * k], plan.actions[2 * k + 1]], "t = {t}");
+    }
+    assert!(matches!(planner.action(0.0, &mut [0.0; 3]), Err(MpcError::Shape { .. })));
+    // a newer state: the next plan is made from it
+    task.apply_action(&mut data, &out);
+    for _ in 0..3 * task.substeps() {
+        data.step();
+    }
+    planner.observe(&data, &out);
+    assert!(planner.wait_for_plan(1, wait).unwrap());
+    let next = planner.latest().unwrap();
+    assert_eq!(next.count, 2);
+    assert!((next.time - 3.0 * dt).abs() < 1e-9, "{}", next.time);
+}
+
+#[test]
+fn a_realtime_planner_reports_the_error_it_stopped_on() {
+    let task: Arc<dyn Task> = Arc::new(PointMass::new());
+    let mppi = Mppi::new(task.clone(), MppiConfig { samples: 8, ..exact(0.0) }).unwrap();
+    let planner = RealtimePlanner::spawn(mppi, task.as_ref(), Some(1)).unwrap();
+    planner.observe(&new_data(task.model()), &[0.0; 3]);
+    let e = planner.wait_for_plan(0, std::time::Duration::from_secs(60)).unwrap_err().to_string();
+    assert!(e.contains("real-time planner") && e.contains("last_action has length 3"), "{e}");
+    let e = planner.action(0.0, &mut [0.0; 2]).unwrap_err().to_string();
+    assert!(e.contains("last_action"), "{e}");
 }
 
 #[test]

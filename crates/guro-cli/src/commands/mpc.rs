@@ -1,11 +1,11 @@
 //! `guro mpc`: MPPI alone drives the robot on the real simulation.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use guro_mpc::{Mppi, MppiConfig, Plan, Planner};
-use guro_sim::{BoxError, EpisodeMetrics, LocomotionTask, Observer, Task, World, run_episode};
+use guro_mpc::{Mppi, MppiConfig, Plan, Planner, RealtimePlanner};
+use guro_sim::{BoxError, Controller, EpisodeMetrics, LocomotionTask, Observer, Task, World, run_episode};
 use serde::Serialize;
 use serde_json::{Value, json};
 
@@ -27,7 +27,7 @@ pub struct MpcReport {
     pub metrics: EpisodeMetrics,
     /// Mean forward velocity over the episode: progress / simulated time (m/s).
     pub mean_vx: f64,
-    /// Median planning time per control step (ms).
+    /// Median planning time per control step (ms); with `--realtime`, per plan.
     pub plan_ms_median: f64,
     /// 95th percentile planning time (ms).
     pub plan_ms_p95: f64,
@@ -51,6 +51,25 @@ pub struct MpcReport {
     pub wall_s: f64,
     /// The MCAP log, if written.
     pub log: Option<String>,
+    /// With `--realtime`: the plans made and how old the applied ones were (absent without).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RealtimeStats>,
+}
+
+/// How `guro mpc --realtime` went: plans made beside the world stepping at wall-clock pace.
+#[derive(Debug, Serialize)]
+pub struct RealtimeStats {
+    /// Plans made during the episode.
+    pub plans: u64,
+    /// Control steps per plan made (1 = a fresh plan every step).
+    pub steps_per_plan: f64,
+    /// Median age of the plan whose action was applied, t − t₀ (ms).
+    pub plan_age_ms_median: f64,
+    /// 95th percentile of that age (ms).
+    pub plan_age_ms_p95: f64,
+    /// Control steps at which the world was behind the wall clock (the simulation itself
+    /// too slow to keep pace).
+    pub late_steps: u64,
 }
 
 /// Resolves the MPPI configuration: defaults, then `--mpc-config`, then flags.
@@ -127,7 +146,13 @@ pub fn run(args: &MpcArgs) -> Result<()> {
         None => None,
     };
     let start = Instant::now();
-    let (metrics, plan_ms, planner_steps) = pool.install(|| drive(&task, cfg.clone(), ep.seed, log.as_mut()))?;
+    let (metrics, plan_ms, planner_steps, realtime) = if args.realtime {
+        let (metrics, plan_ms, planner_steps, stats) = drive_realtime(&task, cfg.clone(), ep.seed, threads)?;
+        (metrics, plan_ms, planner_steps, Some(stats))
+    } else {
+        let (metrics, plan_ms, planner_steps) = pool.install(|| drive(&task, cfg.clone(), ep.seed, log.as_mut()))?;
+        (metrics, plan_ms, planner_steps, None)
+    };
     let wall_s = start.elapsed().as_secs_f64();
     let log_path = match log {
         Some(l) => Some(l.finish()?.display().to_string()),
@@ -153,6 +178,7 @@ pub fn run(args: &MpcArgs) -> Result<()> {
         sim_steps_total: (metrics.length * task.substeps()) as u64 + planner_steps,
         wall_s,
         log: log_path,
+        realtime,
     };
     let human = format!(
         "mpc | {} seed {} | K {} T {} I {} | {} threads\nprogress {:.2} m  mean vx {:.3} m/s  success {}  fell {}  mean reward {:.4}  length {}\nplan {:.2} ms median, {:.2} ms p95  realtime factor {:.2}{}",
@@ -171,8 +197,12 @@ pub fn run(args: &MpcArgs) -> Result<()> {
         report.plan_ms_median,
         report.plan_ms_p95,
         report.realtime_factor,
-        report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
+        report.realtime.as_ref().map_or_else(String::new, |r| format!(
+            "\nrealtime: {} plans ({:.2} control steps per plan), applied plan age {:.1} ms median, {:.1} ms p95, {} late steps",
+            r.plans, r.steps_per_plan, r.plan_age_ms_median, r.plan_age_ms_p95, r.late_steps
+        )),
     );
+    let human = format!("{human}{}", report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default());
     report::emit(&human, &report, args.json)
 }
 
@@ -201,6 +231,84 @@ pub fn drive(
     }?;
     let plan_ms = run.act_s.iter().map(|s| s * 1e3).collect();
     Ok((run.metrics, plan_ms, count.0))
+}
+
+/// One episode with MPPI on its own thread ([`RealtimePlanner`]) and the world stepped at
+/// wall-clock pace. Returns the metrics, the time of every plan made (ms), the planning-model
+/// physics steps and the real-time statistics.
+///
+/// # Errors
+/// Planner errors, or no first plan within a minute.
+pub fn drive_realtime(
+    task: &Arc<LocomotionTask>,
+    cfg: MppiConfig,
+    seed: u64,
+    threads: usize,
+) -> Result<(EpisodeMetrics, Vec<f64>, u64, RealtimeStats)> {
+    let planner = RealtimePlanner::spawn(Mppi::new(task.clone(), cfg)?, task.as_ref(), Some(threads))?;
+    let mut paced =
+        Paced { planner, clock: None, ages_ms: Vec::new(), plan_ms: Vec::new(), seen: 0, physics: 0, late: 0 };
+    let run = run_episode(task.as_ref(), seed, &mut paced, &mut [])?;
+    let steps = run.metrics.length as f64;
+    let stats = RealtimeStats {
+        plans: paced.seen,
+        steps_per_plan: if paced.seen == 0 { 0.0 } else { steps / paced.seen as f64 },
+        plan_age_ms_median: median(&paced.ages_ms),
+        plan_age_ms_p95: percentile(&paced.ages_ms, 95),
+        late_steps: paced.late,
+    };
+    Ok((run.metrics, paced.plan_ms, paced.physics, stats))
+}
+
+/// The world's side of `--realtime`: wait until the wall clock reaches the simulation time,
+/// hand the planner the state, apply the newest plan's action for now.
+struct Paced {
+    planner: RealtimePlanner,
+    /// Wall-clock instant and simulation time of the first control step.
+    clock: Option<(Instant, f64)>,
+    ages_ms: Vec<f64>,
+    /// Time of each plan seen (ms).
+    plan_ms: Vec<f64>,
+    /// Plans made so far.
+    seen: u64,
+    physics: u64,
+    late: u64,
+}
+
+impl Controller for Paced {
+    fn act(&mut self, _task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
+        let t = world.data().time();
+        match self.clock {
+            None => {
+                // the clock starts with the first plan: a robot would stand until it has one
+                self.planner.observe(world.data(), world.last_action());
+                if !self.planner.wait_for_plan(0, Duration::from_secs(60))? {
+                    return Err("the real-time planner made no plan within 60 s".into());
+                }
+                self.clock = Some((Instant::now(), t));
+            }
+            Some((wall0, t0)) => {
+                let due = wall0 + Duration::from_secs_f64((t - t0).max(0.0));
+                match due.checked_duration_since(Instant::now()) {
+                    Some(wait) => std::thread::sleep(wait),
+                    None => self.late += 1,
+                }
+                self.planner.observe(world.data(), world.last_action());
+            }
+        }
+        let age = self.planner.action(t, action)?.ok_or("the real-time planner has no plan")?;
+        self.ages_ms.push(age * 1e3);
+        if let Some(p) = self.planner.latest()
+            && p.count > self.seen
+        {
+            // plans made since the last look; only the newest one's time and physics are
+            // known, and they stand for the others
+            self.plan_ms.push(p.plan_ms);
+            self.physics += p.physics_steps * (p.count - self.seen);
+            self.seen = p.count;
+        }
+        Ok(())
+    }
 }
 
 /// Counts the planning model's physics steps.
