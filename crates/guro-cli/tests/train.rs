@@ -18,6 +18,14 @@ fn failure(args: &[&str]) -> String {
     stderr_of_failure(guro().args(args))
 }
 
+/// Writes `configs/smoke.toml` with the TOML `tables` appended to `dir/name`; returns its path.
+fn smoke_with(dir: &Path, name: &str, tables: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    std::fs::write(&path, format!("{smoke}\n{tables}")).unwrap();
+    path
+}
+
 /// Count of messages per topic in a finished MCAP file.
 fn topics(path: &Path) -> std::collections::BTreeMap<String, usize> {
     let log = LogFile::read(path).unwrap();
@@ -146,9 +154,7 @@ fn resume_continues_exactly() {
 #[test]
 fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
     let tmp = tempfile::tempdir().unwrap();
-    let cfg = tmp.path().join("dagger.toml");
-    let smoke = std::fs::read_to_string(SMOKE).unwrap();
-    std::fs::write(&cfg, format!("{smoke}\n[extensions]\ndagger = 1.0\ndagger_start = 2\n")).unwrap();
+    let cfg = smoke_with(tmp.path(), "dagger.toml", "[extensions]\ndagger = 1.0\ndagger_start = 2\n");
     let run = |config: &str, name: &str| {
         let out = tmp.path().join(name);
         train(&["--task", "flat", "--config", config, "--out", out.to_str().unwrap()]);
@@ -277,9 +283,7 @@ fn a_diverging_entropy_dual_stops_the_run_naming_the_setting() {
     // δ_H far above any entropy the policy has and a huge η_β: Eq. (dual) sends α = e^β to
     // infinity on the first update
     let tmp = tempfile::tempdir().unwrap();
-    let config = tmp.path().join("diverge.toml");
-    let smoke = std::fs::read_to_string(SMOKE).unwrap();
-    std::fs::write(&config, format!("{smoke}\n[optim.dual]\ntarget_entropy = 100.0\nlr = 1000.0\n")).unwrap();
+    let config = smoke_with(tmp.path(), "diverge.toml", "[optim.dual]\ntarget_entropy = 100.0\nlr = 1000.0\n");
     let out = tmp.path().join("run");
     let e = failure(&["train", "--task", "flat", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(e.contains("diverged at iteration 1, update 1") && e.contains("[optim.dual] lr"), "{e}");

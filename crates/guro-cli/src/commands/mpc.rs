@@ -181,7 +181,7 @@ pub fn run(args: &MpcArgs) -> Result<()> {
         realtime,
     };
     let human = format!(
-        "mpc | {} seed {} | K {} T {} I {} | {} threads\nprogress {:.2} m  mean vx {:.3} m/s  success {}  fell {}  mean reward {:.4}  length {}\nplan {:.2} ms median, {:.2} ms p95  realtime factor {:.2}{}",
+        "mpc | {} seed {} | K {} T {} I {} | {} threads\nprogress {:.2} m  mean vx {:.3} m/s  success {}  fell {}  mean reward {:.4}  length {}\nplan {:.2} ms median, {:.2} ms p95  realtime factor {:.2}{}{}",
         report.task,
         report.seed,
         report.samples,
@@ -201,8 +201,8 @@ pub fn run(args: &MpcArgs) -> Result<()> {
             "\nrealtime: {} plans ({:.2} control steps per plan), applied plan age {:.1} ms median, {:.1} ms p95, {} late steps",
             r.plans, r.steps_per_plan, r.plan_age_ms_median, r.plan_age_ms_p95, r.late_steps
         )),
+        report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default()
     );
-    let human = format!("{human}{}", report.log.as_ref().map(|p| format!("\nlog: {p}")).unwrap_or_default());
     report::emit(&human, &report, args.json)
 }
 
@@ -278,23 +278,20 @@ struct Paced {
 impl Controller for Paced {
     fn act(&mut self, _task: &dyn Task, world: &mut World, action: &mut [f64]) -> Result<(), BoxError> {
         let t = world.data().time();
-        match self.clock {
-            None => {
-                // the clock starts with the first plan: a robot would stand until it has one
-                self.planner.observe(world.data(), world.last_action());
-                if !self.planner.wait_for_plan(0, Duration::from_secs(60))? {
-                    return Err("the real-time planner made no plan within 60 s".into());
-                }
-                self.clock = Some((Instant::now(), t));
+        if let Some((wall0, t0)) = self.clock {
+            let due = wall0 + Duration::from_secs_f64((t - t0).max(0.0));
+            match due.checked_duration_since(Instant::now()) {
+                Some(wait) => std::thread::sleep(wait),
+                None => self.late += 1,
             }
-            Some((wall0, t0)) => {
-                let due = wall0 + Duration::from_secs_f64((t - t0).max(0.0));
-                match due.checked_duration_since(Instant::now()) {
-                    Some(wait) => std::thread::sleep(wait),
-                    None => self.late += 1,
-                }
-                self.planner.observe(world.data(), world.last_action());
+        }
+        self.planner.observe(world.data(), world.last_action());
+        if self.clock.is_none() {
+            // the clock starts with the first plan: a robot would stand until it has one
+            if !self.planner.wait_for_plan(0, Duration::from_secs(60))? {
+                return Err("the real-time planner made no plan within 60 s".into());
             }
+            self.clock = Some((Instant::now(), t));
         }
         let age = self.planner.action(t, action)?.ok_or("the real-time planner has no plan")?;
         self.ages_ms.push(age * 1e3);
