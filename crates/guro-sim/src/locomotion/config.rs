@@ -142,7 +142,7 @@ pub struct FeedforwardConfig {
     pub swing_height: f64,
     /// `trot`: factor on the stance sweep, which is otherwise exactly the commanded speed times
     /// the stance time. Default 1 (the servos lag, so the feet travel less than commanded;
-    /// `stairs` uses 1.5).
+    /// `stairs` and `incline` use 1.5).
     pub stride_scale: f64,
     /// `trot`: fraction of the swing spent rising to full height (and, mirrored, descending):
     /// the lift is `swing_height · min(1, sin(πs) / sin(π·rise))` over the swing phase
@@ -322,7 +322,11 @@ impl LocomotionConfig {
                 success_distance: 2.0,
                 height_scan: true,
                 // the trot feedforward and the cost of every other task: tan 15° / 0.5 = 0.54 of
-                // the friction is needed to stand, which leaves room to step
+                // the friction is needed to stand, which leaves room to step. The servos lag
+                // further under the slope's load, so the prior's stride is longer (as on
+                // `stairs`): with the plain stride MPPI climbs μ 0.4 in 1 of 3 seeds, with 1.5×
+                // in 5 of 5 (BENCHMARKS.md)
+                feedforward: FeedforwardConfig { stride_scale: 1.5, ..base.feedforward },
                 ..base
             },
             "incline-steep" => Self {
