@@ -9,7 +9,7 @@
 //! | Ĝ = mT (ĝ⊙ĝ + ε) | [`instantaneous_metric`] |
 //! | Ḡ_k = λ Ḡ_{k−1} + (1 − λ) Ĝ | [`ema_metric`] |
 //! | grad L = Ḡ^† ⊙ ∇L | [`riemannian_direction`] |
-//! | θ ← θ − η Ḡ^† ⊙ ∇L, KL backtracking | [`kl_line_search`] |
+//! | θ ← θ − η Ḡ^† ⊙ ∇L, backtracking until KL ≤ δ_KL and L falls | [`kl_line_search`] |
 //!
 //! Not in the paper, both on by default in [`TrustRegionConfig`]: the line search starts from
 //! the TRPO step √(2δ_KL / dᵀḠd) instead of a fixed η_θ, and one contraction above the
@@ -28,6 +28,6 @@ mod trust_region;
 pub use dual::EntropyDual;
 pub use metric::{DiagonalMetric, MetricConfig, MetricStats, ema_metric, instantaneous_metric};
 pub use trust_region::{
-    Optimizer, OptimizerKind, OptimizerState, PolicyObjective, RiemannianTrustRegion, StepReport, TrustRegionConfig,
-    adaptive_start, kl_line_search, riemannian_direction,
+    LossBefore, Optimizer, OptimizerKind, OptimizerState, PolicyObjective, RiemannianTrustRegion, StepReport,
+    TrustRegionConfig, adaptive_start, kl_line_search, riemannian_direction,
 };

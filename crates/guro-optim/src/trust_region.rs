@@ -23,6 +23,23 @@ pub trait PolicyObjective<M: Module> {
     /// mean KL(π_ref ‖ π_model) over the batch tokens, π_ref being the policy before this
     /// iteration (Eq. `mini_batch_kl`).
     fn kl_from_reference(&self, model: &M) -> f64;
+    /// The line search's test of a step: mean KL(π_ref ‖ π_model) (Eq. `mini_batch_kl`) and
+    /// the loss L(model) with the given α (Eq. `nll_regularized`), both as the policy acts
+    /// (inference mode, no graph), so that the losses of θ and θ' are comparable. By default
+    /// [`PolicyObjective::kl_from_reference`] and [`PolicyObjective::loss`]; implementations
+    /// whose training forward differs from inference (dropout) override it, and may share one
+    /// forward pass between the two.
+    fn kl_and_loss(&self, model: &M, alpha: f64, target_entropy: f64) -> (f64, f64) {
+        let loss = self.loss(model, alpha, target_entropy).into_scalar::<f32>() as f64;
+        (self.kl_from_reference(model), loss)
+    }
+    /// L(θ) at the policy the batch was made for, the bar [`kl_line_search`] asks a step to
+    /// get under, as [`PolicyObjective::kl_and_loss`] computes it. By default from a forward
+    /// pass of `model`; an implementation that keeps the reference policy's output may return
+    /// the same number without one.
+    fn reference_loss(&self, model: &M, alpha: f64, target_entropy: f64) -> f64 {
+        self.kl_and_loss(model, alpha, target_entropy).1
+    }
     /// Number of unpadded action tokens mT.
     fn tokens(&self) -> usize;
     /// The mean entropy, then α = `alpha_of(entropy)` (the dual update), then the loss with that
@@ -130,22 +147,35 @@ pub fn adaptive_start(last_tried: f64, contraction: f64) -> f64 {
     if last_tried.is_finite() && last_tried > 0.0 { (last_tried / contraction).min(1.0) } else { 1.0 }
 }
 
+/// The loss a step must improve on: L(θ) as the policy acts, with the α of this iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LossBefore {
+    /// α = e^β of this iteration's dual update.
+    pub alpha: f64,
+    /// δ_H.
+    pub target_entropy: f64,
+    /// L(θ) in inference mode ([`PolicyObjective::reference_loss`]).
+    pub loss: f64,
+}
+
 /// Eq. (`covariant`) inside the backtracking loop: θ' = θ + η d with η ← c·η until
-/// mean KL(π_θ ‖ π_θ') ≤ δ_KL, at most `max_backtracks` tries. Returns the new module (or the
-/// original one, unchanged, if no step size was accepted), the accepted η, the KL and the
-/// number of rejected tries.
+/// mean KL(π_θ ‖ π_θ') ≤ δ_KL **and** L(θ') < L(θ) — the paper's line search, "to ensure
+/// monotonic improvement of the objective while satisfying the trust region constraint" —
+/// at most `max_backtracks` tries. Returns the new module (or the original one, unchanged, if
+/// no step size was accepted), the accepted η, the KL and the number of rejected tries.
 pub fn kl_line_search<M: Module, O: PolicyObjective<M>>(
     model: M,
     direction: &ParamTensors,
     initial_step: f64,
     config: &TrustRegionConfig,
     objective: &O,
+    before: &LossBefore,
 ) -> (M, Option<(f64, f64)>, usize) {
     let mut eta = initial_step;
     for tried in 0..config.max_backtracks {
         let candidate = add_scaled(model.clone(), direction, eta);
-        let kl = objective.kl_from_reference(&candidate);
-        if kl.is_finite() && kl <= config.max_kl {
+        let (kl, loss) = objective.kl_and_loss(&candidate, before.alpha, before.target_entropy);
+        if kl.is_finite() && kl <= config.max_kl && loss < before.loss {
             return (candidate, Some((eta, kl)), tried);
         }
         eta *= config.contraction;
@@ -196,7 +226,9 @@ impl RiemannianTrustRegion {
         let adaptive = trpo && self.config.adaptive_start;
         let boundary = if trpo { (2.0 * self.config.max_kl / q).sqrt() } else { self.config.initial_step };
         let start = if adaptive { boundary * self.start_ratio } else { boundary };
-        let (model, found, backtracks) = kl_line_search(model, &d, start, &self.config, objective);
+        let before =
+            LossBefore { alpha, target_entropy: target, loss: objective.reference_loss(&model, alpha, target) };
+        let (model, found, backtracks) = kl_line_search(model, &d, start, &self.config, objective, &before);
         if adaptive {
             // the last step size tried: the accepted one, or the smallest rejected one
             let c = self.config.contraction;

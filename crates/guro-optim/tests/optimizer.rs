@@ -154,6 +154,7 @@ fn every_accepted_step_keeps_the_batch_kl_within_the_bound() {
         let mut accepted = 0;
         for _ in 0..25 {
             let batch = Batch::new(&model, s.clone(), a.clone(), &mut rng);
+            let before = model.clone();
             let (m, r) = opt.step(model, &batch);
             model = m;
             if r.accepted {
@@ -161,6 +162,9 @@ fn every_accepted_step_keeps_the_batch_kl_within_the_bound() {
                 assert!(r.kl <= 0.01 + 1e-9, "accepted step with KL {}", r.kl);
                 // and the KL really is that of the new model against the old one
                 assert!((batch.kl_from_reference(&model) - r.kl).abs() < 1e-9);
+                // the step lowered the loss it was taken on (the paper's monotonic improvement)
+                let loss = |m: &TinyPolicy| batch.kl_and_loss(m, r.alpha, 0.2).1;
+                assert!(loss(&model) < loss(&before), "accepted step raised L: {} -> {}", loss(&before), loss(&model));
             }
         }
         // with Ḡ_0 = 0 and η_θ re-initialised, early iterations can exhaust the backtracks
