@@ -165,9 +165,8 @@ impl Actor {
             timesteps: Tensor::<2, Int>::from_data(TensorData::new(ts, [1, k]), &self.device),
             mask: Tensor::<2, Bool>::from_data(TensorData::new(m, [1, k]), &self.device),
         };
-        let policy = self.model.forward(&w);
-        let read =
-            |t: Tensor<3>| t.narrow(1, k - 1, 1).into_data().try_to_vec::<f32>().unwrap_or_else(|_| vec![0.0; ad]);
+        let policy = self.model.forward_last(&w);
+        let read = |t: Tensor<3>| t.into_data().try_to_vec::<f32>().unwrap_or_else(|_| vec![0.0; ad]);
         let mut action = read(policy.mean);
         if let Some(rng) = self.sampling.as_mut() {
             for (a, s) in action.iter_mut().zip(read(policy.log_std)) {

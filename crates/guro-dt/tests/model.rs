@@ -154,3 +154,27 @@ fn without_action_conditioning_past_actions_do_not_change_the_policy() {
     w3.states = w.states.clone().add_scalar(1.0);
     assert_ne!(values(without.forward(&w).mean), values(without.forward(&w3).mean));
 }
+
+#[test]
+fn forward_last_is_the_last_step_of_forward() {
+    let (sd, ad, k) = (5, 3, 8);
+    let trajs = toy_trajectories(sd, ad);
+    // full and left-padded windows in one batch; one and two heads; one and three blocks
+    let w = windows_at(&trajs, &[(2, 18), (1, 4), (0, 2)], k, 0.99, 1000, &device());
+    for (heads, layers) in [(1, 3), (2, 1), (2, 3)] {
+        let model = DecisionTransformerConfig::new(sd, ad)
+            .with_context(k)
+            .with_d_model(32)
+            .with_d_ff(64)
+            .with_n_head(heads)
+            .with_n_layer(layers)
+            .init(&device());
+        let (all, last) = (model.forward(&w), model.forward_last(&w));
+        assert_eq!(last.mean.dims(), [3, 1, ad]);
+        for (a, b) in [(all.mean, last.mean), (all.log_std, last.log_std)] {
+            let (a, b) = (values(a.narrow(1, k - 1, 1)), values(b));
+            let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+            assert!(worst < 1e-5, "{heads} heads, {layers} blocks: differs by {worst}");
+        }
+    }
+}
