@@ -17,7 +17,8 @@
 //! `RESIDUAL_COST=w` sets MPPI's `residual_cost` (default: MPPI's default). `EVERY=n` prints
 //! every n control steps instead of every second. `ALONE=1` lets the DT drive (MPPI still
 //! plans at every state, so the columns then measure how far the DT's states take it from what
-//! the teacher would do).
+//! the teacher would do). `HANDOVER=t` lets MPPI drive for the first t seconds and the DT
+//! alone from then on (does the DT hold a gait it did not have to start?).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -73,8 +74,10 @@ fn main() -> Result<()> {
         "t (s)", "DT−MPPI", "|MPPI|", "repeat", "DT−prior", "MPPI−prior"
     );
     let mut all: [Vec<f64>; 5] = Default::default();
-    let alone = std::env::var("ALONE").is_ok();
+    let always_alone = std::env::var("ALONE").is_ok();
+    let handover: Option<f64> = std::env::var("HANDOVER").ok().map(|v| v.parse()).transpose().context("HANDOVER")?;
     let metrics = loop {
+        let alone = always_alone || handover.is_some_and(|t| world.data().time() >= t - 1e-9);
         let plan = mppi.plan(world.data(), world.last_action())?;
         world.observe(task.as_ref(), &mut obs);
         let mut dt = actor.act(&obs, reward);
