@@ -47,6 +47,12 @@ fn main() -> Result<()> {
     let seconds: f64 = args.get(2).map_or(Ok(10.0), |s| s.parse()).context("SECONDS")?;
     let seed: u64 = args.get(3).map_or(Ok(0), |s| s.parse()).context("SEED")?;
     let path = if path.is_dir() { path.join("model.ckpt") } else { path };
+    // ALONE=1 is a handover at t = 0
+    let handover: Option<f64> = if std::env::var("ALONE").is_ok() {
+        Some(0.0)
+    } else {
+        std::env::var("HANDOVER").ok().map(|v| v.parse()).transpose().context("HANDOVER (seconds)")?
+    };
 
     let device = Device::flex();
     let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
@@ -74,10 +80,8 @@ fn main() -> Result<()> {
         "t (s)", "DT−MPPI", "|MPPI|", "repeat", "DT−prior", "MPPI−prior"
     );
     let mut all: [Vec<f64>; 5] = Default::default();
-    let always_alone = std::env::var("ALONE").is_ok();
-    let handover: Option<f64> = std::env::var("HANDOVER").ok().map(|v| v.parse()).transpose().context("HANDOVER")?;
     let metrics = loop {
-        let alone = always_alone || handover.is_some_and(|t| world.data().time() >= t - 1e-9);
+        let alone = handover.is_some_and(|t| world.data().time() >= t - 1e-9);
         let plan = mppi.plan(world.data(), world.last_action())?;
         world.observe(task.as_ref(), &mut obs);
         let mut dt = actor.act(&obs, reward);
