@@ -42,7 +42,8 @@ pub enum CheckpointError {
 pub struct ObsNormalizer {
     /// Mean of each observation dimension.
     pub mean: Vec<f32>,
-    /// Standard deviation of each observation dimension (≥ 1e-6).
+    /// The divisor of each observation dimension: its standard deviation (≥ 1e-6), or a
+    /// fixed scale ([`ObsNormalizer::with_fixed_scale`]).
     pub std: Vec<f32>,
 }
 
@@ -80,6 +81,27 @@ impl ObsNormalizer {
             mean: mean.iter().map(|&m| m as f32).collect(),
             std: var.iter().map(|&v| (v.sqrt() as f32).max(1e-6)).collect(),
         }
+    }
+
+    /// Replaces the std of the dimensions in `dims` by the fixed `scale` (their means stay
+    /// fitted), for inputs whose spread in the data is no measure of their range (see
+    /// `guro_sim::Task::fixed_obs_scales`).
+    ///
+    /// # Panics
+    /// If `dims` reaches past the observation or `scale` is not a positive finite number (the
+    /// scales are a task's constants, not user input).
+    ///
+    /// # Example
+    /// ```
+    /// let n = guro_dt::ObsNormalizer::fit(&[0.0, 0.40, 0.0, 0.42], 2).with_fixed_scale(1..2, 0.2);
+    /// assert_eq!(n.std, vec![1e-6, 0.2]);
+    /// assert!((n.mean[1] - 0.41).abs() < 1e-6);
+    /// ```
+    #[must_use]
+    pub fn with_fixed_scale(mut self, dims: std::ops::Range<usize>, scale: f32) -> Self {
+        assert!(scale.is_finite() && scale > 0.0, "observation scale {scale} is not a positive finite number");
+        self.std[dims].iter_mut().for_each(|s| *s = scale);
+        self
     }
 
     /// Normalises `s` in place.

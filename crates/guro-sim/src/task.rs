@@ -59,6 +59,16 @@ pub trait Task: Send + Sync {
     /// Observation dimension.
     fn obs_dim(&self) -> usize;
 
+    /// Observation ranges that learners normalise by a fixed scale (in the observation's units)
+    /// instead of by their spread in the data; default none.
+    ///
+    /// For inputs like a height scan, the spread in a few teacher episodes is the trunk's bob
+    /// (about 0.01 m on level ground), and every point of the scan repeats it, so dividing by
+    /// it turns the scan into many amplified copies of one number.
+    fn fixed_obs_scales(&self) -> Vec<(std::ops::Range<usize>, f64)> {
+        Vec::new()
+    }
+
     /// Physics steps per control step (`ctrl_dt = substeps · model.opt.timestep`).
     fn substeps(&self) -> usize;
 

@@ -2,7 +2,10 @@
 
 use std::sync::Arc;
 
-use guro_sim::{LocomotionConfig, LocomotionTask, SimError, TASK_NAMES, Task, World, make_task, scene::RobotSource};
+use guro_sim::{
+    LocomotionConfig, LocomotionTask, PROPRIO_DIM, SCAN_SCALE, SimError, TASK_NAMES, Task, World, make_task,
+    scene::RobotSource,
+};
 
 const STAND: [f64; 12] = [0.0; 12];
 
@@ -58,6 +61,13 @@ fn every_task_builds_and_runs_two_seconds() {
         }
         let expected = if name == "flat" { 50 } else { 71 };
         assert_eq!(task.obs_dim(), expected, "{name}");
+        // the height scan, and only it, is normalised by a fixed scale
+        let scales = task.fixed_obs_scales();
+        if name == "flat" {
+            assert!(scales.is_empty(), "{name}: {scales:?}");
+        } else {
+            assert_eq!(scales, vec![(PROPRIO_DIM..71, SCAN_SCALE)], "{name}");
+        }
     }
 }
 

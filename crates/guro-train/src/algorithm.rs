@@ -25,6 +25,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::error::{Result, TrainError};
+use crate::task::fit_normalizer;
 use burn::module::Module;
 use burn::tensor::Device;
 use guro_dt::{
@@ -359,13 +360,12 @@ impl Trainer {
     /// Line 6: normalises the observations (fitting the normaliser on the first data seen) and
     /// adds the episode and its predictions to 𝒟.
     fn store(&mut self, r: Rollout, mppi_episodes: &mut Vec<EpisodeMetrics>) {
-        let od = self.task.obs_dim();
         let normalizer = self.normalizer.get_or_insert_with(|| {
             let mut all = r.episode.states.clone();
             for p in &r.predictions {
                 all.extend_from_slice(&p.states);
             }
-            ObsNormalizer::fit(&all, od)
+            fit_normalizer(self.task.as_ref(), &all)
         });
         let rtg0 = f64::from(returns_to_go(&r.episode.rewards, self.config.gamma as f32)[0]);
         self.progress.best_mppi_return = Some(self.progress.best_mppi_return.map_or(rtg0, |b| b.max(rtg0)));

@@ -59,5 +59,5 @@ pub use run::{
     Algo, Budget, LearnerConfig, Monitor, RunFile, RunSettings, SUMMARY_FILE, TrainOptions, TrainSummary,
     resolved_config, run_loop, train,
 };
-pub use task::{build_task, robot_source};
+pub use task::{build_task, fit_normalizer, robot_source};
 pub use trained::{Acting, TrainedPolicy};

@@ -9,14 +9,18 @@ use crate::{Result, SimError};
 /// The names of the built-in tasks.
 pub const TASK_NAMES: [&str; 5] = ["flat", "uneven", "stairs", "incline", "incline-steep"];
 
-/// Height-scan grid (in the trunk's yaw frame).
 /// Terrain samples along [`GaitConfig::clearance_lookahead`], evenly spaced: 2 cm apart at the
 /// stairs' 0.08 m, so no riser is skipped for lookaheads up to four times the shortest tread.
 pub(super) const LOOKAHEAD_POINTS: usize = 4;
+/// Height-scan grid (in the trunk's yaw frame), x.
 pub(super) const SCAN_X: [f64; 7] = [-0.3, -0.15, 0.0, 0.15, 0.3, 0.45, 0.6];
+/// Height-scan grid, y.
 pub(super) const SCAN_Y: [f64; 3] = [-0.15, 0.0, 0.15];
 /// Number of height-scan values.
 pub const SCAN_POINTS: usize = SCAN_X.len() * SCAN_Y.len();
+/// The fixed scale (m) learners divide the height scan by ([`Task::fixed_obs_scales`](crate::Task::fixed_obs_scales)),
+/// the one legged_gym uses for its height measurements (×5).
+pub const SCAN_SCALE: f64 = 0.2;
 /// Observation size without the height scan.
 pub const PROPRIO_DIM: usize = 50;
 

@@ -15,7 +15,7 @@
 //! | 24..36 | q̇, action order | rad/s |
 //! | 36..48 | last action | 1 |
 //! | 48..50 | gait clock: sin and cos of 2π · (t · `gait.frequency`) — the phase of the gait the cost and the feedforward follow | 1 |
-//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1 | m |
+//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1; learners divide it by the fixed [`SCAN_SCALE`] rather than by its spread in the data ([`Task::fixed_obs_scales`](crate::Task::fixed_obs_scales)) | m |
 //!
 //! # Stage cost ℓ (reward r = −ℓ)
 //!
@@ -44,7 +44,7 @@ mod cost;
 
 pub use config::{
     Command, CostWeights, FeedforwardConfig, FeedforwardPattern, GaitConfig, LocomotionConfig, PROPRIO_DIM,
-    ResetConfig, SCAN_POINTS, TASK_NAMES, TerminationConfig,
+    ResetConfig, SCAN_POINTS, SCAN_SCALE, TASK_NAMES, TerminationConfig,
 };
 use config::{LOOKAHEAD_POINTS, SCAN_X, SCAN_Y};
 pub use cost::CostTerms;
@@ -418,6 +418,10 @@ impl Task for LocomotionTask {
 
     fn obs_dim(&self) -> usize {
         PROPRIO_DIM + if self.config.height_scan { SCAN_POINTS } else { 0 }
+    }
+
+    fn fixed_obs_scales(&self) -> Vec<(std::ops::Range<usize>, f64)> {
+        if self.config.height_scan { vec![(PROPRIO_DIM..PROPRIO_DIM + SCAN_POINTS, SCAN_SCALE)] } else { Vec::new() }
     }
 
     fn substeps(&self) -> usize {

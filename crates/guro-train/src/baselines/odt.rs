@@ -53,6 +53,7 @@ use crate::config::{ConfigError, DtConfig};
 use crate::dataset::{Dataset, DatasetEpisode};
 use crate::error::Result;
 use crate::eval::{EVAL_SEED_BASE, EvalLog};
+use crate::task::fit_normalizer;
 use guro_log::bail;
 use guro_sim::seed::mix;
 
@@ -452,12 +453,11 @@ impl Odt {
                 ),
                 _ => {}
             }
-            let od = self.task.obs_dim();
             let normalizer = self
                 .normalizer
                 .get_or_insert_with(|| {
                     let all: Vec<f32> = data.episodes.iter().flat_map(|e| e.observations.iter().copied()).collect();
-                    ObsNormalizer::fit(&all, od)
+                    fit_normalizer(self.task.as_ref(), &all)
                 })
                 .clone();
             let space = self.config.run.action_space;

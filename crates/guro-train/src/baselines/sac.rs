@@ -49,6 +49,7 @@ use crate::algorithm::Progress;
 use crate::config::ConfigError;
 use crate::error::Result;
 use crate::eval::EvalLog;
+use crate::task::fit_normalizer;
 use guro_log::bail;
 
 /// SAC's settings. The paper's values where it states them (Adam 3e-4, γ 0.99, buffer 10⁶,
@@ -336,8 +337,10 @@ impl Sac {
             // Learn: one update per transition collected.
             if self.buffer.len() >= c.learning_starts {
                 let t_learn = Instant::now();
-                let normalizer =
-                    self.normalizer.get_or_insert_with(|| ObsNormalizer::fit(self.buffer.observations(), od)).clone();
+                let normalizer = self
+                    .normalizer
+                    .get_or_insert_with(|| fit_normalizer(self.task.as_ref(), self.buffer.observations()))
+                    .clone();
                 for _ in 0..n {
                     self.update(&normalizer, &mut losses);
                 }

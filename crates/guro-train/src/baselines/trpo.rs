@@ -45,6 +45,7 @@ use crate::algorithm::Progress;
 use crate::config::ConfigError;
 use crate::error::Result;
 use crate::eval::EvalLog;
+use crate::task::fit_normalizer;
 use burn::module::Module;
 use guro_log::bail;
 
@@ -258,7 +259,8 @@ impl Trpo {
 
         let t_learn = Instant::now();
         let od = self.task.obs_dim();
-        let normalizer = self.normalizer.get_or_insert_with(|| ObsNormalizer::fit(&rollout.obs, od)).clone();
+        let normalizer =
+            self.normalizer.get_or_insert_with(|| fit_normalizer(self.task.as_ref(), &rollout.obs)).clone();
         let obs = normalized(&normalizer, &rollout.obs);
         let (advantages, returns, explained_variance) = self.advantages(&rollout, &obs, &normalizer);
         let step = self.policy_update(&obs, &rollout.actions, &advantages);
