@@ -15,7 +15,7 @@
 //! | 24..36 | q̇, action order | rad/s |
 //! | 36..48 | last action | 1 |
 //! | 48..50 | gait clock: sin and cos of 2π · (t · `gait.frequency`) — the phase of the gait the cost and the feedforward follow | 1 |
-//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1; learners divide it by the fixed [`SCAN_SCALE`] rather than by its spread in the data ([`Task::fixed_obs_scales`](crate::Task::fixed_obs_scales)) | m |
+//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1; learners divide it by the fixed [`SCAN_SCALE`] rather than by its spread in the data ([`Task::fixed_obs_scales`]) | m |
 //!
 //! # Stage cost ℓ (reward r = −ℓ)
 //!
