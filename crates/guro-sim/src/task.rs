@@ -62,9 +62,9 @@ pub trait Task: Send + Sync {
     /// Observation ranges that learners normalise by a fixed scale (in the observation's units)
     /// instead of by their spread in the data; default none.
     ///
-    /// For inputs like a height scan, the spread in a few teacher episodes is the trunk's bob
-    /// (about 0.01 m on level ground), and every point of the scan repeats it, so dividing by
-    /// it turns the scan into many amplified copies of one number.
+    /// For inputs like a height scan, the spread in a few teacher episodes is only the trunk's
+    /// bob, repeated at every point of the scan, so dividing by it turns the scan into many
+    /// amplified copies of one number.
     fn fixed_obs_scales(&self) -> Vec<(std::ops::Range<usize>, f64)> {
         Vec::new()
     }
