@@ -272,6 +272,10 @@ fn config_errors_name_the_key() {
     assert!(e.contains("optim.trust.max_kl"), "{e}");
     let e = bad("batch = \"many\"");
     assert!(e.contains("batch") && e.contains("bad.toml"), "{e}");
+    let e = bad("[optim.dual]\nmax_alpha = 1.0");
+    assert!(e.contains("optim.dual.max_alpha") && e.contains("(0, 1)"), "{e}");
+    let e = bad("[optim.dual]\nbeta = 0.0");
+    assert!(e.contains("optim.dual.beta") && e.contains("max_alpha"), "{e}");
     let e = bad("[mppi]\nsamples = 0");
     assert!(e.contains("mppi.samples"), "{e}");
     let e = bad("iterations = [");
@@ -279,15 +283,20 @@ fn config_errors_name_the_key() {
 }
 
 #[test]
-fn a_diverging_entropy_dual_stops_the_run_naming_the_setting() {
-    // δ_H far above any entropy the policy has and a huge η_β: Eq. (dual) sends α = e^β to
-    // infinity on the first update
+fn an_entropy_bound_out_of_reach_holds_alpha_at_its_cap_instead_of_diverging() {
+    // δ_H far above any entropy the policy has and a huge η_β: Eq. (dual) alone sends α = e^β
+    // to infinity on the first update; the projection keeps it at α_max and the run trains on
     let tmp = tempfile::tempdir().unwrap();
-    let config = smoke_with(tmp.path(), "diverge.toml", "[optim.dual]\ntarget_entropy = 100.0\nlr = 1000.0\n");
+    let config =
+        smoke_with(tmp.path(), "far.toml", "[optim.dual]\ntarget_entropy = 100.0\nlr = 1000.0\nmax_alpha = 0.4\n");
     let out = tmp.path().join("run");
-    let e = failure(&["train", "--task", "flat", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert!(e.contains("diverged at iteration 1, update 1") && e.contains("[optim.dual] lr"), "{e}");
-    assert!(!e.contains("panicked"), "{e}");
+    train(&["--task", "flat", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let column = csv.lines().next().unwrap().split(',').position(|h| h == "alpha").unwrap();
+    let alphas: Vec<f64> =
+        csv.lines().skip(1).map(|row| row.split(',').nth(column).unwrap().parse().unwrap()).collect();
+    assert!(!alphas.is_empty());
+    assert!(alphas.iter().all(|&a| (a - 0.4).abs() < 1e-9), "{alphas:?}");
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //!
 //! | equation | here |
 //! |---|---|
-//! | dual update of β = log α | [`EntropyDual::update`] |
+//! | dual update of β = log α (then projected onto α ≤ α_max, not in the paper) | [`EntropyDual::update`] |
 //! | ĝ, sampled-action gradient | [`PolicyObjective::sampled_nll`] + [`RiemannianTrustRegion::step`] |
 //! | Ĝ = mT (ĝ⊙ĝ + ε) | [`instantaneous_metric`] |
 //! | Ḡ_k = λ Ḡ_{k−1} + (1 − λ) Ĝ | [`ema_metric`] |

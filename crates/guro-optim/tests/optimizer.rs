@@ -124,15 +124,35 @@ fn metric_and_ema_arithmetic_match_hand_computation() {
 
 #[test]
 fn the_dual_raises_alpha_below_the_entropy_bound_and_lowers_it_above() {
-    let mut d = EntropyDual::new(0.2, 0.1, 0.0);
+    let mut d = EntropyDual::new(0.2, 0.1, -2.0);
     let a0 = d.alpha();
     assert!(d.update(-0.5) > a0);
     let a1 = d.alpha();
     assert!(d.update(1.5) < a1);
     // exact arithmetic of the update
-    let mut d = EntropyDual::new(0.2, 0.1, 0.3);
+    let mut d = EntropyDual::new(0.2, 0.1, -1.0);
     d.update(0.7);
-    assert!((d.beta - (0.3 - 0.1 * 0.3f64.exp() * 0.5)).abs() < 1e-15);
+    assert!((d.beta - (-1.0 - 0.1 * (-1.0f64).exp() * 0.5)).abs() < 1e-15);
+}
+
+#[test]
+fn the_dual_is_projected_onto_alpha_max_and_leaves_it_once_the_bound_is_met() {
+    // far below the bound: Eq. (dual) alone passes α = 1 within a few hundred updates ...
+    let mut free = EntropyDual::new(0.2, 1e-3, 0.1f64.ln()).with_max_alpha(f64::INFINITY);
+    let mut held = EntropyDual::new(0.2, 1e-3, 0.1f64.ln());
+    let mut crossed = None;
+    for k in 0..2_000 {
+        free.update(-18.0);
+        held.update(-18.0);
+        assert!(held.alpha() <= held.max_alpha * (1.0 + 1e-12), "update {k}: α = {}", held.alpha());
+        if crossed.is_none() && free.alpha() > 1.0 {
+            crossed = Some(k);
+        }
+    }
+    assert!(crossed.is_some(), "the unprojected dual stayed below 1: α = {}", free.alpha());
+    // ... the projected one sits at α_max, and comes down as soon as the entropy is above δ_H
+    assert!((held.alpha() - EntropyDual::DEFAULT_MAX_ALPHA).abs() < 1e-12);
+    assert!(held.update(1.0) < EntropyDual::DEFAULT_MAX_ALPHA);
 }
 
 #[test]
@@ -145,7 +165,7 @@ fn every_accepted_step_keeps_the_batch_kl_within_the_bound() {
         let trust = TrustRegionConfig { initial_step: 1.0, trpo_initial_step: trpo, ..Default::default() };
         let mut opt = Optimizer::new(
             OptimizerKind::Riemannian,
-            EntropyDual::new(0.2, 1e-3, 0.0),
+            EntropyDual::new(0.2, 1e-3, 0.1f64.ln()),
             MetricConfig::default(),
             trust,
             0.0,
@@ -190,7 +210,7 @@ fn a_rejected_step_leaves_every_parameter_bitwise_unchanged() {
     };
     let mut opt = Optimizer::new(
         OptimizerKind::Riemannian,
-        EntropyDual::new(0.2, 1e-3, 0.0),
+        EntropyDual::new(0.2, 1e-3, 0.1f64.ln()),
         MetricConfig::default(),
         trust,
         0.0,
@@ -247,7 +267,13 @@ fn trpo_run(
     let (s, a) = data(256, 7, &device);
     let trust = TrustRegionConfig { trpo_initial_step: true, adaptive_start: adaptive, ..Default::default() };
     let build = || {
-        Optimizer::new(OptimizerKind::Riemannian, EntropyDual::new(0.2, 1e-3, 0.0), MetricConfig::default(), trust, 0.0)
+        Optimizer::new(
+            OptimizerKind::Riemannian,
+            EntropyDual::new(0.2, 1e-3, 0.1f64.ln()),
+            MetricConfig::default(),
+            trust,
+            0.0,
+        )
     };
     let mut opt = build();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);

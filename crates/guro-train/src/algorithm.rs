@@ -611,10 +611,9 @@ impl crate::Report for IterationRecord {
 /// later direction would be non-finite and every step rejected), or `Ok` when it can.
 fn diverged(report: &StepReport, config: &TrainConfig) -> std::result::Result<(), String> {
     if !report.alpha.is_finite() {
-        let lr = config.optim.dual.lr;
         return Err(format!(
-            "the entropy dual's α = e^β is {} (the policy's entropy {:.3} against δ_H {}); Eq. (dual) grows β by \
-             η_β·α·(δ_H − H) per update, so lower [optim.dual] lr (now {lr})",
+            "the entropy dual's α = e^β is {} (the policy's entropy {:.3} against δ_H {}): the policy's \
+             log-stds are no longer finite",
             report.alpha, report.entropy, config.optim.dual.target_entropy
         ));
     }

@@ -224,9 +224,10 @@ impl DtConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OptimConfig {
-    /// The entropy dual's start: δ_H (`target_entropy`), η_β (`lr`) and β₀ = log α₀ (`beta`;
-    /// default ln 0.1: α₀ = 0.1, Online-DT's initial temperature — with α₀ = 1 the entropy term
-    /// cancels the NLL's pull on the log-stds).
+    /// The entropy dual's start: δ_H (`target_entropy`, on the total entropy), η_β (`lr`),
+    /// β₀ = log α₀ (`beta`; default ln 0.1: α₀ = 0.1, Online-DT's initial temperature) and the
+    /// bound α ≤ `max_alpha` (0.5; not in the paper: at α ≥ 1 the entropy term outweighs the
+    /// NLL's pull on the log-stds and σ grows without bound, see [`EntropyDual`]).
     pub dual: EntropyDual,
     /// The diagonal metric (forgetting factor λ, paper sweep 0.9–0.999; ε).
     pub metric: MetricConfig,
@@ -314,6 +315,14 @@ impl TrainConfig {
         finite("optim.dual.target_entropy", o.dual.target_entropy)?;
         pos("optim.dual.lr", o.dual.lr)?;
         finite("optim.dual.beta", o.dual.beta)?;
+        unit("optim.dual.max_alpha", o.dual.max_alpha)?;
+        if o.dual.beta > o.dual.max_alpha.ln() {
+            return Err(ConfigError {
+                key: "optim.dual.beta".into(),
+                value: o.dual.beta.to_string(),
+                expected: "beta_0 <= ln(optim.dual.max_alpha): alpha_0 = e^beta_0 at most max_alpha",
+            });
+        }
         unit("optim.metric.forgetting", o.metric.forgetting)?;
         pos("optim.metric.epsilon", o.metric.epsilon)?;
         pos("optim.trust.max_kl", o.trust.max_kl)?;
