@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 ///
 /// **Why α_max < 1.** For one dimension of a Gaussian with residual r = a − μ, the regularised
 /// loss −log π(a) + α(δ_H − H) is (1 − α) log σ + r²/(2σ²) + const. It is least at
-/// σ² = E[r²] / (1 − α) when α < 1 and has no minimum when α ≥ 1: σ then grows without bound,
+/// σ² = E\[r²\] / (1 − α) when α < 1 and has no minimum when α ≥ 1: σ then grows without bound,
 /// however well μ fits. So the dual cannot be allowed to reach 1. Eq. (`dual`) is an integrator
 /// whose rate grows with α: while the bound is out of reach, it drives α to 1 and beyond in
 /// finite time (1/α falls linearly). [`EntropyDual::update`] therefore projects β back onto
