@@ -316,13 +316,12 @@ impl TrainConfig {
         pos("optim.dual.lr", o.dual.lr)?;
         finite("optim.dual.beta", o.dual.beta)?;
         unit("optim.dual.max_alpha", o.dual.max_alpha)?;
-        if o.dual.beta > o.dual.max_alpha.ln() {
-            return Err(ConfigError {
-                key: "optim.dual.beta".into(),
-                value: o.dual.beta.to_string(),
-                expected: "beta_0 <= ln(optim.dual.max_alpha): alpha_0 = e^beta_0 at most max_alpha",
-            });
-        }
+        let at_most_cap = "beta_0 <= ln(optim.dual.max_alpha): alpha_0 = e^beta_0 at most max_alpha";
+        named(
+            "optim.dual.beta",
+            o.dual.beta,
+            check::within(o.dual.beta, f64::NEG_INFINITY, o.dual.max_alpha.ln(), at_most_cap),
+        )?;
         unit("optim.metric.forgetting", o.metric.forgetting)?;
         pos("optim.metric.epsilon", o.metric.epsilon)?;
         pos("optim.trust.max_kl", o.trust.max_kl)?;
