@@ -14,6 +14,10 @@ fn main() {
     let n: usize = args.next().map_or(8, |s| s.parse().expect("planners"));
     let seconds: f64 = args.next().map_or(5.0, |s| s.parse().expect("seconds"));
     let samples: usize = args.next().map_or(64, |s| s.parse().expect("samples"));
+    if n < 2 {
+        eprintln!("label_noise: the spread across seeds needs at least 2 planners, got {n}");
+        std::process::exit(2);
+    }
     let task = make_task(&name, 0).expect("task");
     let mut planners: Vec<Mppi> = (0..n)
         .map(|s| Mppi::new(task.clone(), MppiConfig { seed: s as u64, samples, ..Default::default() }).expect("mppi"))
@@ -24,12 +28,16 @@ fn main() {
     let per_second = (1.0 / task.ctrl_dt()).round() as usize;
     let (mut noise, mut signal, mut total, mut count) = (0.0, 0.0, 0.0, 0usize);
     let mut prior = vec![0.0; ad];
-    println!("second | across-seed std of the correction | RMS of the seed-mean correction | RMS of one seed's correction | noise share of one seed's variance");
+    println!(
+        "second | across-seed std of the correction | RMS of the seed-mean correction | RMS of one seed's correction | noise share of one seed's variance"
+    );
     for step in 0..steps {
         let t = world.data().time();
         task.prior_action(t, &mut prior);
-        let actions: Vec<Vec<f64>> =
-            planners.iter_mut().map(|p| p.plan(world.data(), world.last_action()).expect("plan").action.clone()).collect();
+        let actions: Vec<Vec<f64>> = planners
+            .iter_mut()
+            .map(|p| p.plan(world.data(), world.last_action()).expect("plan").action.clone())
+            .collect();
         for j in 0..ad {
             let c: Vec<f64> = actions.iter().map(|a| a[j] - prior[j]).collect();
             let mean = c.iter().sum::<f64>() / n as f64;
@@ -39,8 +47,7 @@ fn main() {
             total += c.iter().map(|x| x * x).sum::<f64>() / n as f64;
             count += 1;
         }
-        let a0 = actions[0].clone();
-        let out = world.step_no_reset(task.as_ref(), &a0);
+        let out = world.step_no_reset(task.as_ref(), &actions[0]);
         if (step + 1) % per_second == 0 || step + 1 == steps {
             let k = count as f64;
             println!(
