@@ -172,6 +172,36 @@ fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
 }
 
 #[test]
+fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("cfg.toml");
+    let smoke = std::fs::read_to_string(SMOKE).unwrap();
+    let every = smoke
+        .replace("eval_every = 2", "eval_every = 1")
+        .replace("checkpoint_every = 1", "checkpoint_every = 1\nkeep_checkpoints = 10");
+    std::fs::write(&cfg, every).unwrap();
+    let out = tmp.path().join("run");
+    train(&[
+        "--task",
+        "incline",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--iterations",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let column = csv.lines().next().unwrap().split(',').position(|h| h == "eval_mean_reward").unwrap();
+    let rewards: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').nth(column).unwrap().parse().unwrap()).collect();
+    assert_eq!(rewards.len(), 5, "{csv}");
+    // the last of the best (an equal evaluation later replaces it)
+    let best = (0..5).rev().max_by(|&a, &b| rewards[a].total_cmp(&rewards[b])).unwrap() + 1;
+    let read = |p: &str| std::fs::read(out.join("checkpoints").join(p)).unwrap();
+    assert_eq!(read("best.ckpt"), read(&format!("iter-{best:06}/model.ckpt")), "iteration {best} of {rewards:?}");
+}
+
+#[test]
 fn a_residual_dt_is_evaluated_in_its_own_action_space() {
     let tmp = tempfile::tempdir().unwrap();
     let smoke = std::fs::read_to_string(SMOKE).unwrap();

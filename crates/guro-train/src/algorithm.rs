@@ -78,8 +78,11 @@ pub struct Progress {
     /// Best discounted return from the first step of any real MPPI episode so far (the
     /// evaluation target is derived from it).
     pub best_mppi_return: Option<f64>,
-    /// Best evaluation mean return so far.
-    pub best_eval_return: Option<f64>,
+    /// Best evaluation mean reward per step so far; `checkpoints/best.ckpt` is the model that
+    /// reached it. Per step, not per episode: an episode ends at a fall, so a policy that falls
+    /// sooner collects a less negative return (BENCHMARKS.md, session 25).
+    #[serde(default)]
+    pub best_eval_reward: Option<f64>,
     /// Log-clock position for the next evaluation episode (ns).
     pub log_clock_ns: u64,
     /// Mean reward per step of the references on the evaluation episodes (measured at the
@@ -101,12 +104,26 @@ pub struct ReferenceRewards {
 
 impl Progress {
     /// Books an evaluation that took `seconds` of wall time: its physics steps (`substeps`
-    /// per control step), its time and the best evaluation return so far; returns its summary.
+    /// per control step), its time and the best evaluation mean reward per step so far;
+    /// returns its summary.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::EpisodeMetrics;
+    /// let episode = |length: usize, reward: f64, fell: bool| EpisodeMetrics {
+    ///     return_: reward * length as f64, mean_reward: reward, progress_m: 0.0, success: !fell, fell, length,
+    /// };
+    /// let mut progress = guro_train::Progress::default();
+    /// progress.evaluated(&[episode(500, -0.5, false)], 10, 1.0); // climbs for 10 s: return -250
+    /// progress.evaluated(&[episode(100, -1.5, true)], 10, 1.0); // falls after 2 s: return -150
+    /// assert_eq!(progress.best_eval_reward, Some(-0.5)); // the climber stays the best
+    /// assert_eq!(progress.sim_steps_total, 6_000);
+    /// ```
     pub fn evaluated(&mut self, episodes: &[EpisodeMetrics], substeps: usize, seconds: f64) -> EvalSummary {
         self.timers.eval_s += seconds;
         self.sim_steps_total += episodes.iter().map(|m| (m.length * substeps) as u64).sum::<u64>();
         let s = EvalSummary::of(episodes);
-        self.best_eval_return = Some(self.best_eval_return.map_or(s.mean_return, |b| b.max(s.mean_return)));
+        self.best_eval_reward = Some(self.best_eval_reward.map_or(s.mean_reward, |b| b.max(s.mean_reward)));
         s
     }
 }

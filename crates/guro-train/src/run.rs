@@ -669,7 +669,7 @@ pub fn run_loop<A: Algorithm>(
         write_atomic(&csv_path, format!("{}\n{}\n", table.header(), rows.join("\n")).as_bytes())?;
         let eval = record.evaluation();
         finished = done(algorithm, eval.is_some());
-        let improved = eval.is_some_and(|e| algorithm.progress().best_eval_return == Some(e.mean_return));
+        let improved = eval.is_some_and(|e| algorithm.progress().best_eval_reward == Some(e.mean_reward));
         if k.is_multiple_of(settings.checkpoint_every) || finished || improved {
             let p = save(algorithm)?;
             checkpoint::prune(dir, settings.keep_checkpoints)?;
