@@ -155,8 +155,10 @@ pub struct TrainArgs {
     /// The teacher dataset Online-DT pretrains on (written by guro dataset; --algo odt only).
     #[arg(long, value_name = "F.safetensors")]
     pub dataset: Option<PathBuf>,
-    /// TOML file overriding any field of the learner's configuration (configs/default.toml for
-    /// GuRO, configs/sac.toml, configs/trpo.toml, configs/odt.toml).
+    /// TOML file overriding any field of the learner's configuration: of the paper's values for
+    /// GuRO (configs/paper.toml; without --config GuRO runs the recommended configs/default.toml),
+    /// of configs/sac.toml, configs/trpo.toml, configs/odt.toml for the baselines. A
+    /// `[tasks.NAME]` table overrides fields for task NAME only.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
     /// TOML file overriding any field of the task's configuration.

@@ -57,6 +57,34 @@ pub struct TrainConfig {
     pub mppi: MppiConfig,
 }
 
+/// `configs/default.toml`, built in: the configuration `guro train` runs without `--config`
+/// (see [`TrainConfig::recommended`]).
+pub const RECOMMENDED_TOML: &str = include_str!("../../../configs/default.toml");
+
+impl TrainConfig {
+    /// The configuration this project recommends for `task`, and what `guro train --task TASK`
+    /// runs without `--config`: [`RECOMMENDED_TOML`] (`configs/default.toml`) over the paper's
+    /// values ([`TrainConfig::default`], written out in `configs/paper.toml`), its
+    /// `[tasks.TASK]` table included. The README lists where it departs from the paper and why.
+    ///
+    /// # Errors
+    /// Only if the built-in file does not parse, which a unit test rules out for every task.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_train::{ActionSpace, TrainConfig};
+    /// let flat = TrainConfig::recommended("flat").unwrap();
+    /// assert_eq!(flat.extensions.action_space, ActionSpace::Residual);
+    /// assert!(flat.buffer.store_predictions); // the paper's buffer
+    /// let incline = TrainConfig::recommended("incline").unwrap();
+    /// assert!(!incline.buffer.store_predictions); // only the executed episodes on the slope
+    /// assert_eq!(TrainConfig::default().extensions.action_space, ActionSpace::Full); // the paper's
+    /// ```
+    pub fn recommended(task: &str) -> Result<Self, guro_log::ContextError> {
+        crate::overlay::overlay_for_task(&Self::default(), RECOMMENDED_TOML, "configs/default.toml (built in)", task)
+    }
+}
+
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
@@ -343,13 +371,23 @@ impl TrainConfig {
 mod tests {
     use super::*;
 
-    const DEFAULT: &str = include_str!("../../../configs/default.toml");
+    const PAPER: &str = include_str!("../../../configs/paper.toml");
     const SMOKE: &str = include_str!("../../../configs/smoke.toml");
 
     #[test]
-    fn shipped_default_toml_is_exactly_the_defaults() {
-        let c: TrainConfig = crate::overlay::overlay(&TrainConfig::default(), DEFAULT, "configs/default.toml").unwrap();
+    fn shipped_paper_toml_is_exactly_the_defaults() {
+        let c: TrainConfig = crate::overlay::overlay(&TrainConfig::default(), PAPER, "configs/paper.toml").unwrap();
         assert_eq!(c, TrainConfig::default());
+    }
+
+    #[test]
+    fn the_recommended_config_is_valid_for_every_task_and_differs_only_where_it_says() {
+        for task in guro_sim::TASK_NAMES {
+            let c = TrainConfig::recommended(task).unwrap();
+            c.validate().unwrap_or_else(|e| panic!("{task}: {e}"));
+            assert_eq!((c.extensions.action_space, c.optim.trust.max_kl), (ActionSpace::Residual, 0.05), "{task}");
+            assert_eq!(c.buffer.store_predictions, task != "incline", "{task}");
+        }
     }
 
     #[test]
@@ -376,9 +414,13 @@ mod tests {
                 let name = path.file_stem().unwrap().to_string_lossy().to_string();
                 let folder = path.parent().unwrap().file_name().unwrap().to_string_lossy().to_string();
                 fn valid<C: crate::LearnerConfig>(path: &std::path::Path) {
-                    let c = crate::overlay::overlay_file(&C::default(), path)
-                        .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
-                    c.check().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                    let text = std::fs::read_to_string(path).unwrap();
+                    for task in guro_sim::TASK_NAMES {
+                        let c =
+                            crate::overlay::overlay_for_task(&C::default(), &text, &path.display().to_string(), task)
+                                .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                        c.check().unwrap_or_else(|e| panic!("{} ({task}): {e}", path.display()));
+                    }
                 }
                 let learner = match folder.as_str() {
                     "configs" | "baselines" => ["sac", "trpo", "odt"].into_iter().find(|a| name.contains(a)),

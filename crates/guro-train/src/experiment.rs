@@ -143,7 +143,8 @@ pub struct MethodSpec {
     /// GuRO's update rule (`algo = "guro"` only; default: the config's).
     #[serde(default)]
     pub optimizer: Option<OptimizerKind>,
-    /// The learner's TOML configuration file (default: its defaults).
+    /// The learner's TOML configuration file (default: none, which for GuRO is the recommended
+    /// `configs/default.toml`, for a baseline its defaults).
     #[serde(default)]
     pub config: Option<PathBuf>,
     /// Inline overrides, applied after `config`.

@@ -61,6 +61,69 @@ pub fn overlay_file<T: Serialize + DeserializeOwned>(defaults: &T, path: &Path) 
     overlay(defaults, &text, &path.display().to_string())
 }
 
+/// [`overlay`] for one task: the file's `[tasks.NAME]` tables hold what differs for the task
+/// `NAME` (any of [`guro_sim::TASK_NAMES`]) and are merged last, over the rest of the file, when
+/// `task` is `NAME`. Every task's table is checked, not only `task`'s, so a typo in one is an
+/// error whichever task runs. The result has no `tasks` key: it is the configuration of `task`.
+///
+/// # Errors
+/// As [`overlay`]; also a `tasks` entry that is not a table or names no task.
+///
+/// # Example
+/// ```
+/// let text = "iterations = 12\n[tasks.incline]\niterations = 24\nbuffer.store_predictions = false";
+/// let base = guro_train::TrainConfig::default();
+/// let flat = guro_train::overlay::overlay_for_task(&base, text, "inline", "flat").unwrap();
+/// let incline = guro_train::overlay::overlay_for_task(&base, text, "inline", "incline").unwrap();
+/// assert_eq!((flat.iterations, flat.buffer.store_predictions), (12, true));
+/// assert_eq!((incline.iterations, incline.buffer.store_predictions), (24, false));
+/// let typo = "[tasks.flat]\nbuffer.store_predictons = false";
+/// assert!(guro_train::overlay::overlay_for_task(&base, typo, "inline", "incline").is_err());
+/// ```
+pub fn overlay_for_task<T: Serialize + DeserializeOwned>(
+    defaults: &T,
+    text: &str,
+    source: &str,
+    task: &str,
+) -> Result<T, ContextError> {
+    let mut over: toml::Value = toml::from_str(text).with_context(|| format!("malformed TOML in '{source}'"))?;
+    let tasks = over.as_table_mut().and_then(|t| t.remove("tasks"));
+    let mut base = toml::Value::try_from(defaults).context("cannot serialise the defaults")?;
+    merge(&mut base, over, "").with_context(|| format!("in '{source}'"))?;
+    let parse = |v: &toml::Value, what: &str| -> Result<T, ContextError> {
+        let text = toml::to_string(v).context("cannot serialise the merged config")?;
+        toml::from_str(&text).with_context(|| format!("invalid configuration in '{source}'{what}"))
+    };
+    let mut chosen = None;
+    match tasks {
+        None => {}
+        Some(toml::Value::Table(tables)) => {
+            for (name, table) in tables {
+                if !guro_sim::TASK_NAMES.contains(&name.as_str()) {
+                    bail!(
+                        "in '{source}': [tasks.{name}] names no task (expected one of: {})",
+                        guro_sim::TASK_NAMES.join(", ")
+                    );
+                }
+                if !table.is_table() {
+                    bail!("in '{source}': tasks.{name} must be a table of the fields that differ for that task");
+                }
+                let mut merged = base.clone();
+                merge(&mut merged, table, &format!("tasks.{name}")).with_context(|| format!("in '{source}'"))?;
+                let config = parse(&merged, &format!(" (its [tasks.{name}])"))?;
+                if name == task {
+                    chosen = Some(config);
+                }
+            }
+        }
+        Some(_) => bail!("in '{source}': 'tasks' must be a table of tables, [tasks.NAME], one per task"),
+    }
+    match chosen {
+        Some(c) => Ok(c),
+        None => parse(&base, ""),
+    }
+}
+
 /// The first key at which two configurations differ, and its two values (see [`difference`]).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Difference {

@@ -120,6 +120,15 @@ pub trait LearnerConfig: Serialize + serde::de::DeserializeOwned + Default + Clo
     fn episode_seconds(&self) -> f64;
     /// What names the default run folder besides the task and seed (e.g. `riemannian`, `sac`).
     fn label(&self) -> String;
+    /// The configuration a run on `task` gets without a config file: the defaults, unless the
+    /// learner has a recommended one (GuRO: `configs/default.toml`, see [`TrainConfig::recommended`]).
+    ///
+    /// # Errors
+    /// A shipped file that does not parse (a build error in practice: a test reads each).
+    fn recommended(task: &str) -> Result<Self, guro_log::ContextError> {
+        let _ = task;
+        Ok(Self::default())
+    }
 }
 
 impl LearnerConfig for TrainConfig {
@@ -146,6 +155,9 @@ impl LearnerConfig for TrainConfig {
     }
     fn label(&self) -> String {
         serde_json::to_value(self.optimizer).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+    }
+    fn recommended(task: &str) -> Result<Self, guro_log::ContextError> {
+        TrainConfig::recommended(task)
     }
 }
 
@@ -309,8 +321,11 @@ fn resolve<C: LearnerConfig>(
     tweak: impl FnOnce(&mut C),
 ) -> Result<(C, LocomotionConfig)> {
     let mut cfg = match &opts.config {
-        Some(p) => crate::overlay::overlay_file(&C::default(), p)?,
-        None => C::default(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read '{}'", p.display()))?;
+            crate::overlay::overlay_for_task(&C::default(), &text, &p.display().to_string(), &opts.task)?
+        }
+        None => C::recommended(&opts.task)?,
     };
     if let Some((source, text)) = &opts.overrides {
         cfg = crate::overlay::overlay(&cfg, text, source)?;
@@ -322,7 +337,8 @@ fn resolve<C: LearnerConfig>(
         *cfg.budget_mut() = b;
     }
     tweak(&mut cfg);
-    let source = opts.config.as_ref().map_or_else(|| "the defaults".to_string(), |p| format!("'{}'", p.display()));
+    let source =
+        opts.config.as_ref().map_or_else(|| "the recommended defaults".to_string(), |p| format!("'{}'", p.display()));
     cfg.check().with_context(|| format!("in {source} (the configuration of --algo {algo})"))?;
     // The task must exist before a folder is made for it.
     let mut task_cfg = LocomotionConfig::preset(&opts.task, opts.seed)?;
@@ -799,4 +815,44 @@ fn draw_plots<R: Report>(dir: &Path, csv: &Path) -> Result<()> {
         &[("policy alone", policy), ("free (zero output)", free), ("teacher (MPPI)", teacher)],
     )?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config_of(task: &str, config: Option<PathBuf>) -> Result<TrainConfig> {
+        let opts = TrainOptions { task: task.into(), config, ..TrainOptions::default() };
+        Ok(resolved_config(&opts)?.0.try_into().context("not a TrainConfig")?)
+    }
+
+    /// The error and its sources, as the CLI prints them.
+    fn chain(e: &dyn std::error::Error) -> String {
+        let mut text = e.to_string();
+        let mut next = e.source();
+        while let Some(s) = next {
+            text = format!("{text}: {s}");
+            next = s.source();
+        }
+        text
+    }
+
+    #[test]
+    fn without_a_file_guro_runs_the_recommended_config_and_a_file_overrides_the_papers() {
+        for task in ["flat", "incline"] {
+            assert_eq!(config_of(task, None).unwrap(), TrainConfig::recommended(task).unwrap(), "{task}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("mine.toml");
+        std::fs::write(&file, "iterations = 7\n[tasks.stairs]\niterations = 9\n").unwrap();
+        let flat = config_of("flat", Some(file.clone())).unwrap();
+        assert_eq!((flat.iterations, flat.extensions.action_space), (7, crate::ActionSpace::Full));
+        assert_eq!(config_of("stairs", Some(file.clone())).unwrap().iterations, 9);
+        std::fs::write(&file, "[tasks.stiars]\niterations = 9\n").unwrap();
+        let e = chain(&config_of("flat", Some(file.clone())).unwrap_err());
+        assert!(e.contains("tasks.stiars") && e.contains("mine.toml") && e.contains("incline-steep"), "{e}");
+        std::fs::write(&file, "[tasks.flat]\nbuffer.capacity = 9\n").unwrap();
+        let e = chain(&config_of("stairs", Some(file)).unwrap_err());
+        assert!(e.contains("tasks.flat.buffer.capacity"), "a typo for another task is an error too: {e}");
+    }
 }
