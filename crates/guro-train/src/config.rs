@@ -387,6 +387,7 @@ mod tests {
             c.validate().unwrap_or_else(|e| panic!("{task}: {e}"));
             assert_eq!((c.extensions.action_space, c.optim.trust.max_kl), (ActionSpace::Residual, 0.05), "{task}");
             assert_eq!(c.buffer.store_predictions, task != "incline", "{task}");
+            assert_eq!(c.extensions.dagger > 0.0, task == "incline", "{task}");
         }
     }
 
