@@ -415,11 +415,9 @@ mod tests {
                 let name = path.file_stem().unwrap().to_string_lossy().to_string();
                 let folder = path.parent().unwrap().file_name().unwrap().to_string_lossy().to_string();
                 fn valid<C: crate::LearnerConfig>(path: &std::path::Path) {
-                    let text = std::fs::read_to_string(path).unwrap();
                     for task in guro_sim::TASK_NAMES {
-                        let c =
-                            crate::overlay::overlay_for_task(&C::default(), &text, &path.display().to_string(), task)
-                                .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                        let c = crate::overlay::overlay_file_for_task(&C::default(), path, task)
+                            .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
                         c.check().unwrap_or_else(|e| panic!("{} ({task}): {e}", path.display()));
                     }
                 }

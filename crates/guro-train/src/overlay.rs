@@ -45,11 +45,8 @@ fn merge(base: &mut toml::Value, over: toml::Value, path: &str) -> Result<(), Co
 /// assert!(guro_train::overlay(&base, "[cost]\ngiat = 1.0", "inline").is_err());
 /// ```
 pub fn overlay<T: Serialize + DeserializeOwned>(defaults: &T, text: &str, source: &str) -> Result<T, ContextError> {
-    let over: toml::Value = toml::from_str(text).with_context(|| format!("malformed TOML in '{source}'"))?;
-    let mut base = toml::Value::try_from(defaults).context("cannot serialise the defaults")?;
-    merge(&mut base, over, "").with_context(|| format!("in '{source}'"))?;
-    let text = toml::to_string(&base).context("cannot serialise the merged config")?;
-    toml::from_str(&text).with_context(|| format!("invalid configuration in '{source}'"))
+    let merged = merged(defaults, parse(text, source)?, source)?;
+    config_of(&merged, &format!("'{source}'"))
 }
 
 /// [`overlay`] with the TOML read from `path`.
@@ -57,8 +54,30 @@ pub fn overlay<T: Serialize + DeserializeOwned>(defaults: &T, text: &str, source
 /// # Errors
 /// Unreadable file, or as [`overlay`].
 pub fn overlay_file<T: Serialize + DeserializeOwned>(defaults: &T, path: &Path) -> Result<T, ContextError> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read '{}'", path.display()))?;
-    overlay(defaults, &text, &path.display().to_string())
+    overlay(defaults, &read(path)?, &path.display().to_string())
+}
+
+/// The TOML text `text` (from `source`) as a value.
+fn parse(text: &str, source: &str) -> Result<toml::Value, ContextError> {
+    toml::from_str(text).with_context(|| format!("malformed TOML in '{source}'"))
+}
+
+/// The text of the file at `path`.
+fn read(path: &Path) -> Result<String, ContextError> {
+    std::fs::read_to_string(path).with_context(|| format!("cannot read '{}'", path.display()))
+}
+
+/// `defaults` as a TOML value with `over` (from `source`) merged over it.
+fn merged<T: Serialize>(defaults: &T, over: toml::Value, source: &str) -> Result<toml::Value, ContextError> {
+    let mut base = toml::Value::try_from(defaults).context("cannot serialise the defaults")?;
+    merge(&mut base, over, "").with_context(|| format!("in '{source}'"))?;
+    Ok(base)
+}
+
+/// The configuration a merged TOML value holds; `place` names it in the error.
+fn config_of<T: DeserializeOwned>(merged: &toml::Value, place: &str) -> Result<T, ContextError> {
+    let text = toml::to_string(merged).context("cannot serialise the merged config")?;
+    toml::from_str(&text).with_context(|| format!("invalid configuration in {place}"))
 }
 
 /// [`overlay`] for one task: the file's `[tasks.NAME]` tables hold what differs for the task
@@ -86,14 +105,9 @@ pub fn overlay_for_task<T: Serialize + DeserializeOwned>(
     source: &str,
     task: &str,
 ) -> Result<T, ContextError> {
-    let mut over: toml::Value = toml::from_str(text).with_context(|| format!("malformed TOML in '{source}'"))?;
+    let mut over = parse(text, source)?;
     let tasks = over.as_table_mut().and_then(|t| t.remove("tasks"));
-    let mut base = toml::Value::try_from(defaults).context("cannot serialise the defaults")?;
-    merge(&mut base, over, "").with_context(|| format!("in '{source}'"))?;
-    let parse = |v: &toml::Value, what: &str| -> Result<T, ContextError> {
-        let text = toml::to_string(v).context("cannot serialise the merged config")?;
-        toml::from_str(&text).with_context(|| format!("invalid configuration in '{source}'{what}"))
-    };
+    let base = merged(defaults, over, source)?;
     let mut chosen = None;
     match tasks {
         None => {}
@@ -110,7 +124,7 @@ pub fn overlay_for_task<T: Serialize + DeserializeOwned>(
                 }
                 let mut merged = base.clone();
                 merge(&mut merged, table, &format!("tasks.{name}")).with_context(|| format!("in '{source}'"))?;
-                let config = parse(&merged, &format!(" (its [tasks.{name}])"))?;
+                let config = config_of(&merged, &format!("'{source}' (its [tasks.{name}])"))?;
                 if name == task {
                     chosen = Some(config);
                 }
@@ -120,8 +134,20 @@ pub fn overlay_for_task<T: Serialize + DeserializeOwned>(
     }
     match chosen {
         Some(c) => Ok(c),
-        None => parse(&base, ""),
+        None => config_of(&base, &format!("'{source}'")),
     }
+}
+
+/// [`overlay_for_task`] with the TOML read from `path`.
+///
+/// # Errors
+/// Unreadable file, or as [`overlay_for_task`].
+pub fn overlay_file_for_task<T: Serialize + DeserializeOwned>(
+    defaults: &T,
+    path: &Path,
+    task: &str,
+) -> Result<T, ContextError> {
+    overlay_for_task(defaults, &read(path)?, &path.display().to_string(), task)
 }
 
 /// The first key at which two configurations differ, and its two values (see [`difference`]).

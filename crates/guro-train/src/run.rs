@@ -125,8 +125,7 @@ pub trait LearnerConfig: Serialize + serde::de::DeserializeOwned + Default + Clo
     ///
     /// # Errors
     /// A shipped file that does not parse (a build error in practice: a test reads each).
-    fn recommended(task: &str) -> Result<Self, guro_log::ContextError> {
-        let _ = task;
+    fn recommended(_task: &str) -> Result<Self, guro_log::ContextError> {
         Ok(Self::default())
     }
 }
@@ -321,10 +320,7 @@ fn resolve<C: LearnerConfig>(
     tweak: impl FnOnce(&mut C),
 ) -> Result<(C, LocomotionConfig)> {
     let mut cfg = match &opts.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read '{}'", p.display()))?;
-            crate::overlay::overlay_for_task(&C::default(), &text, &p.display().to_string(), &opts.task)?
-        }
+        Some(p) => crate::overlay::overlay_file_for_task(&C::default(), p, &opts.task)?,
         None => C::recommended(&opts.task)?,
     };
     if let Some((source, text)) = &opts.overrides {
@@ -826,17 +822,6 @@ mod tests {
         Ok(resolved_config(&opts)?.0.try_into().context("not a TrainConfig")?)
     }
 
-    /// The error and its sources, as the CLI prints them.
-    fn chain(e: &dyn std::error::Error) -> String {
-        let mut text = e.to_string();
-        let mut next = e.source();
-        while let Some(s) = next {
-            text = format!("{text}: {s}");
-            next = s.source();
-        }
-        text
-    }
-
     #[test]
     fn without_a_file_guro_runs_the_recommended_config_and_a_file_overrides_the_papers() {
         for task in ["flat", "incline"] {
@@ -849,10 +834,10 @@ mod tests {
         assert_eq!((flat.iterations, flat.extensions.action_space), (7, crate::ActionSpace::Full));
         assert_eq!(config_of("stairs", Some(file.clone())).unwrap().iterations, 9);
         std::fs::write(&file, "[tasks.stiars]\niterations = 9\n").unwrap();
-        let e = chain(&config_of("flat", Some(file.clone())).unwrap_err());
+        let e = guro_log::error_chain(&config_of("flat", Some(file.clone())).unwrap_err());
         assert!(e.contains("tasks.stiars") && e.contains("mine.toml") && e.contains("incline-steep"), "{e}");
         std::fs::write(&file, "[tasks.flat]\nbuffer.capacity = 9\n").unwrap();
-        let e = chain(&config_of("stairs", Some(file)).unwrap_err());
+        let e = guro_log::error_chain(&config_of("stairs", Some(file)).unwrap_err());
         assert!(e.contains("tasks.flat.buffer.capacity"), "a typo for another task is an error too: {e}");
     }
 }
