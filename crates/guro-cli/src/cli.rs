@@ -217,8 +217,8 @@ impl From<AlgoArg> for guro_train::Algo {
 /// `guro eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A policy checkpoint (`model.ckpt` of GuRO, `policy.ckpt` of SAC/TRPO, `best.ckpt`), a
-    /// checkpoint folder, or a run folder (its `checkpoints/best.ckpt`).
+    /// A policy checkpoint (`model.ckpt` or `average.ckpt` of GuRO, `policy.ckpt` of SAC/TRPO,
+    /// `best.ckpt`), a checkpoint folder, or a run folder (its `checkpoints/best.ckpt`).
     #[arg(long, value_name = "PATH")]
     pub checkpoint: PathBuf,
     /// Task to evaluate on (see `guro tasks`).

@@ -202,6 +202,70 @@ fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step() {
 }
 
 #[test]
+fn weight_averaging_evaluates_the_mean_of_the_last_snapshots_and_leaves_training_alone() {
+    use guro_optim::params::{flat_values, mean_weights};
+    let tmp = tempfile::tempdir().unwrap();
+    let every = std::fs::read_to_string(SMOKE)
+        .unwrap()
+        .replace("eval_every = 2", "eval_every = 1")
+        .replace("checkpoint_every = 1", "checkpoint_every = 1\nkeep_checkpoints = 10");
+    let (plain, averaged) = (tmp.path().join("plain.toml"), tmp.path().join("averaged.toml"));
+    std::fs::write(&plain, &every).unwrap();
+    std::fs::write(&averaged, format!("{every}\n[extensions]\nweight_average = 3\n")).unwrap();
+    let run = |cfg: &Path, name: &str, iterations: &str| {
+        let out = tmp.path().join(name);
+        let (c, o) = (cfg.to_str().unwrap(), out.to_str().unwrap());
+        train(&["--task", "flat", "--config", c, "--iterations", iterations, "--out", o]);
+        out
+    };
+    let (p, a, r) = (run(&plain, "plain", "4"), run(&averaged, "averaged", "4"), run(&averaged, "resumed", "2"));
+    train(&["--resume", r.to_str().unwrap(), "--iterations", "4"]);
+    assert_eq!(rows_without_timing(&a), rows_without_timing(&r), "resuming continues the averaged run exactly");
+
+    // the updates are the plain run's; the evaluations differ from iteration 2, the first with a snapshot
+    let columns = |dir: &Path, names: &[&str]| -> Vec<Vec<String>> {
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let at: Vec<usize> = names.iter().map(|n| header.iter().position(|h| h == n).unwrap()).collect();
+        let rows = csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
+        rows.map(|f| at.iter().map(|&i| f[i].clone()).collect()).collect()
+    };
+    let training = ["loss", "nll", "entropy", "kl", "mppi_return"];
+    assert_eq!(columns(&p, &training), columns(&a, &training));
+    let (ep, ea) = (columns(&p, &["eval_mean_return"]), columns(&a, &["eval_mean_return"]));
+    assert_eq!(ep[0], ea[0], "iteration 1 has no snapshot to average");
+    assert_ne!(ep[1..], ea[1..], "the averaged policy was not the one evaluated");
+
+    // iteration 4's policy is the mean of θ at iterations 4, 3 and 2, and best.ckpt is a policy file
+    let device = burn::tensor::Device::flex();
+    let ckpt = |it: usize, file: &str| a.join(format!("checkpoints/iter-{it:06}/{file}"));
+    let load = |path: &Path| guro_dt::checkpoint::load(path, &device).unwrap().0;
+    let (m2, m3, m4) = (load(&ckpt(2, "model.ckpt")), load(&ckpt(3, "model.ckpt")), load(&ckpt(4, "model.ckpt")));
+    let values = |m: &guro_dt::DecisionTransformer| -> Vec<Vec<f32>> {
+        flat_values(m).into_values().map(|t| t.into_data().try_to_vec::<f32>().unwrap()).collect()
+    };
+    assert_eq!(values(&load(&ckpt(4, "average.ckpt"))), values(&mean_weights(m4.clone(), &[&m2, &m3])));
+    assert_ne!(values(&load(&ckpt(4, "average.ckpt"))), values(&m4));
+    let snapshots: Vec<String> = std::fs::read_dir(ckpt(4, ""))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("snapshot-"))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    assert_eq!(snapshots, ["snapshot-000002.ckpt", "snapshot-000003.ckpt", "snapshot-000004.ckpt"]);
+    let best = std::fs::read(a.join("checkpoints/best.ckpt")).unwrap();
+    assert!((1..=4).any(|it| std::fs::read(ckpt(it, "average.ckpt")).unwrap() == best));
+    // guro eval on a checkpoint folder reads its averaged policy
+    let eval = |path: &Path| {
+        let args = ["eval", "--task", "flat", "--episodes", "1", "--seconds", "0.2", "--no-references", "--json"];
+        let out = guro().args(args).arg("--checkpoint").arg(path).assert().success().get_output().stdout.clone();
+        last_json(&out)["mean_reward"].clone()
+    };
+    assert_eq!(eval(&ckpt(4, "")), eval(&ckpt(4, "average.ckpt")));
+}
+
+#[test]
 fn a_residual_dt_is_evaluated_in_its_own_action_space() {
     let tmp = tempfile::tempdir().unwrap();
     let smoke = std::fs::read_to_string(SMOKE).unwrap();

@@ -79,3 +79,42 @@ impl ModuleMapper for AddScaled<'_> {
 pub fn add_scaled<M: Module>(module: M, delta: &ParamTensors, scale: f64) -> M {
     module.map(&mut AddScaled { delta, scale })
 }
+
+/// The parameter-wise mean of `current` and `earlier` — modules of the same structure and
+/// parameter ids, such as copies of one model taken during training — as a module shaped like
+/// `current`: θ̄ = θ + Σ_j (θ_j − θ) / (1 + m) over the m earlier copies, added oldest first.
+/// This is stochastic weight averaging (Izmailov et al. 2018) over snapshots of a run.
+/// Parameters an earlier copy lacks keep `current`'s value in its term.
+///
+/// # Example
+/// ```
+/// use burn::module::Module;
+/// use burn::nn::LinearConfig;
+/// use burn::tensor::Device;
+/// use guro_optim::params::{add_scaled, flat_values, mean_weights};
+///
+/// let device = Device::flex();
+/// let a = LinearConfig::new(2, 1).init(&device);
+/// let step: guro_optim::params::ParamTensors =
+///     flat_values(&a).into_iter().map(|(id, t)| (id, t.ones_like())).collect();
+/// let b = add_scaled(a.clone(), &step, 2.0); // every weight of a, plus 2
+/// let mean = mean_weights(b.clone(), &[&a]);
+/// let (va, vm) = (flat_values(&a), flat_values(&mean));
+/// for (id, t) in &va {
+///     let diff = (vm[id].clone() - t.clone()).into_data().try_to_vec::<f32>().unwrap();
+///     assert!(diff.iter().all(|d| (d - 1.0).abs() < 1e-6));
+/// }
+/// ```
+#[must_use]
+pub fn mean_weights<M: Module>(current: M, earlier: &[&M]) -> M {
+    if earlier.is_empty() {
+        return current;
+    }
+    let base = flat_values(&current);
+    let scale = 1.0 / (1 + earlier.len()) as f64;
+    earlier.iter().fold(current, |mean, m| {
+        let delta: ParamTensors =
+            flat_values(*m).into_iter().filter_map(|(id, t)| base.get(&id).map(|b| (id, t - b.clone()))).collect();
+        add_scaled(mean, &delta, scale)
+    })
+}

@@ -20,6 +20,7 @@
 //! seed, and update u of iteration k draws its batch, its sampled actions â and its dropout
 //! masks from `mix(seed, k, u)`.
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -225,6 +226,9 @@ pub struct Trainer {
     pub normalizer: Option<ObsNormalizer>,
     /// Counters.
     pub progress: Progress,
+    /// θ at the last evaluations, each with its iteration, for the averaged policy
+    /// ([`Trainer::policy`]); at most `extensions.weight_average` of them, none when it is 1.
+    pub snapshots: VecDeque<(usize, DecisionTransformer)>,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -259,6 +263,7 @@ impl Trainer {
             buffer,
             normalizer: None,
             progress: Progress::default(),
+            snapshots: VecDeque::new(),
         }
     }
 
@@ -302,7 +307,8 @@ impl Trainer {
         let last = cfg.budget.is_final(k, cfg.iterations, &self.progress, t_iteration.elapsed().as_secs_f64());
         let eval = if k.is_multiple_of(cfg.eval_every) || last {
             let t_eval = Instant::now();
-            let episodes = self.evaluate(log)?;
+            let episodes = self.evaluate_policy(&self.policy(k), log)?;
+            self.snapshot(k);
             Some(self.progress.evaluated(&episodes, self.task.substeps(), t_eval.elapsed().as_secs_f64()))
         } else {
             None
@@ -436,16 +442,45 @@ impl Trainer {
         crate::eval::eval_seeds(self.config.eval_episodes)
     }
 
-    /// The DT acting alone on `eval_episodes` held-out seeds.
+    /// The policy of iteration `k` (`k` = [`Progress::iteration`] once it has run): θ averaged
+    /// with the snapshots of the last `extensions.weight_average − 1` evaluations before `k`
+    /// (stochastic weight averaging); θ itself when `weight_average` is 1. This is the DT that
+    /// is evaluated and saved as the run's policy; training updates θ.
+    #[must_use]
+    pub fn policy(&self, k: usize) -> DecisionTransformer {
+        let n = self.config.extensions.weight_average;
+        let earlier: Vec<&DecisionTransformer> =
+            self.snapshots.iter().filter(|(it, _)| *it < k).map(|(_, m)| m).collect();
+        let earlier = &earlier[earlier.len().saturating_sub(n.saturating_sub(1))..];
+        guro_optim::params::mean_weights(self.model.clone(), earlier)
+    }
+
+    /// Keeps θ as the snapshot of evaluation `k`, dropping those no longer averaged.
+    fn snapshot(&mut self, k: usize) {
+        let n = self.config.extensions.weight_average;
+        if n > 1 {
+            self.snapshots.push_back((k, self.model.clone()));
+            while self.snapshots.len() > n {
+                self.snapshots.pop_front();
+            }
+        }
+    }
+
+    /// The run's policy ([`Trainer::policy`] of the last iteration run) acting alone on
+    /// `eval_episodes` held-out seeds.
     ///
     /// # Errors
     /// Log errors.
     pub fn evaluate(&self, log: Option<EvalLog<'_>>) -> Result<Vec<EpisodeMetrics>> {
+        self.evaluate_policy(&self.policy(self.progress.iteration), log)
+    }
+
+    fn evaluate_policy(&self, policy: &DecisionTransformer, log: Option<EvalLog<'_>>) -> Result<Vec<EpisodeMetrics>> {
         let seeds = self.eval_seeds();
         let normalizer = self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim()));
         let plain = self.device.clone().inner();
         evaluate(
-            &self.model.valid(),
+            &policy.valid(),
             &self.dt_config,
             &normalizer,
             self.task.as_ref(),

@@ -3,7 +3,9 @@
 //!
 //! | file | content |
 //! |---|---|
-//! | `model.ckpt` | the DT weights, config and observation normaliser ([`guro_dt::checkpoint`]); `guro eval` reads it |
+//! | `model.ckpt` | the DT weights θ, config and observation normaliser ([`guro_dt::checkpoint`]); `guro eval` reads it when there is no `average.ckpt` |
+//! | `average.ckpt` | with `extensions.weight_average` > 1: the run's policy, θ averaged with the snapshots ([`Trainer::policy`]), in the same format; `guro eval` reads it first |
+//! | `snapshot-NNNNNN.ckpt` | with `extensions.weight_average` > 1: θ at the evaluation of iteration NNNNNN, kept for the average |
 //! | `optimizer.safetensors` | Ḡ per parameter (`metric.<param id>`), burn's Adam/SGD record (`burn_record`, u8), β and the metric update count in the metadata |
 //! | `buffer.safetensors` | the replay buffer ([`crate::ReplayBuffer::save`]) |
 //! | `trainer.json` | the counters ([`crate::Progress`]), the seed and the task |
@@ -64,7 +66,8 @@ pub fn commit(dir: &Path, iteration: usize, save: impl FnOnce(&Path) -> Result<P
 }
 
 /// Writes GuRO's state into the checkpoint folder `dir`: the DT (`model.ckpt`), the
-/// optimiser, the replay buffer and the counters; returns the model file.
+/// optimiser, the replay buffer, the counters and, when weights are averaged, the averaged
+/// policy and its snapshots; returns the policy's file (`average.ckpt` or `model.ckpt`).
 ///
 /// # Errors
 /// I/O errors naming the file.
@@ -86,6 +89,14 @@ pub fn save_trainer(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
     };
     let model = dir.join("model.ckpt");
     guro_dt::checkpoint::save(&model, &trainer.model, &meta)?;
+    let mut policy = model.clone();
+    if trainer.config.extensions.weight_average > 1 {
+        for (it, snapshot) in &trainer.snapshots {
+            guro_dt::checkpoint::save(&dir.join(format!("{SNAPSHOT}{it:06}.ckpt")), snapshot, &meta)?;
+        }
+        policy = dir.join("average.ckpt");
+        guro_dt::checkpoint::save(&policy, &trainer.policy(trainer.progress.iteration), &meta)?;
+    }
     let state =
         trainer.optimizer.state().map_err(|e| ContextError::msg(format!("cannot serialise the optimiser: {e}")))?;
     save_optimizer(&dir.join("optimizer.safetensors"), &state)?;
@@ -93,8 +104,11 @@ pub fn save_trainer(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
     let file = TrainerFile { task: trainer.task.name().into(), seed: trainer.seed, progress: trainer.progress };
     let p = dir.join("trainer.json");
     std::fs::write(&p, serde_json::to_vec_pretty(&file)?).with_context(|| format!("cannot write '{}'", p.display()))?;
-    Ok(model)
+    Ok(policy)
 }
+
+/// The name prefix of the weight-averaging snapshots in a checkpoint folder.
+const SNAPSHOT: &str = "snapshot-";
 
 /// Copies `model` to `checkpoints/best.ckpt` (atomically).
 ///
@@ -192,7 +206,35 @@ pub fn load_trainer(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
     trainer.buffer = ReplayBuffer::load(&ckpt.join("buffer.safetensors"))?;
     trainer.progress = file.progress;
     trainer.seed = file.seed;
+    trainer.snapshots = load_snapshots(ckpt, trainer)?;
     Ok(())
+}
+
+/// The weight-averaging snapshots of checkpoint folder `ckpt`, oldest first.
+fn load_snapshots(
+    ckpt: &Path,
+    trainer: &Trainer,
+) -> Result<std::collections::VecDeque<(usize, guro_dt::DecisionTransformer)>> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir(ckpt).with_context(|| format!("cannot list '{}'", ckpt.display()))? {
+        let p = e.with_context(|| format!("cannot list '{}'", ckpt.display()))?.path();
+        let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        if let Some(it) = name.strip_prefix(SNAPSHOT).and_then(|n| n.strip_suffix(".ckpt")) {
+            let it: usize =
+                it.parse().with_context(|| format!("'{}': expected {SNAPSHOT}<iteration>.ckpt", p.display()))?;
+            found.push((it, p));
+        }
+    }
+    found.sort();
+    let mut snapshots = std::collections::VecDeque::with_capacity(found.len());
+    for (it, p) in found {
+        let (model, meta) = guro_dt::checkpoint::load(&p, &trainer.device)?;
+        if meta.config != trainer.dt_config {
+            bail!("'{}' was trained with another model configuration", p.display());
+        }
+        snapshots.push_back((it, model));
+    }
+    Ok(snapshots)
 }
 
 fn save_optimizer(path: &Path, s: &OptimizerState) -> Result<()> {

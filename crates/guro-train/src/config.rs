@@ -125,11 +125,17 @@ pub struct Extensions {
     pub dagger: f64,
     /// First iteration whose rollouts use `dagger` (the DT needs some training first).
     pub dagger_start: usize,
+    /// Stochastic weight averaging over evaluations (1 = off, the paper): the policy that is
+    /// evaluated, saved (`average.ckpt`) and kept as `best.ckpt` is the parameter-wise mean of
+    /// θ and the DT's weights at the last `weight_average − 1` evaluations before it
+    /// ([`guro_optim::params::mean_weights`]). Training, and the DT acting in DAgger rollouts,
+    /// use θ itself, so a run's updates are the same for any value.
+    pub weight_average: usize,
 }
 
 impl Default for Extensions {
     fn default() -> Self {
-        Self { action_space: ActionSpace::Full, dagger: 0.0, dagger_start: 5 }
+        Self { action_space: ActionSpace::Full, dagger: 0.0, dagger_start: 5, weight_average: 1 }
     }
 }
 
@@ -329,6 +335,7 @@ impl TrainConfig {
         let x = &self.extensions;
         named("extensions.dagger", x.dagger, check::within(x.dagger, 0.0, 1.0, "a probability in [0, 1]"))?;
         count("extensions.dagger_start", x.dagger_start)?;
+        count("extensions.weight_average", x.weight_average)?;
         count("buffer.capacity_steps", self.buffer.capacity_steps)?;
         count("buffer.prediction_every", self.buffer.prediction_every)?;
         if !self.buffer.store_episodes && !self.buffer.store_predictions {
@@ -388,6 +395,7 @@ mod tests {
             assert_eq!((c.extensions.action_space, c.optim.trust.max_kl), (ActionSpace::Residual, 0.05), "{task}");
             assert_eq!(c.buffer.store_predictions, task != "incline", "{task}");
             assert_eq!(c.extensions.dagger > 0.0, task == "incline", "{task}");
+            assert_eq!(c.extensions.weight_average, if task == "incline" { 5 } else { 1 }, "{task}");
         }
     }
 

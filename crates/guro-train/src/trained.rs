@@ -65,8 +65,9 @@ impl std::fmt::Debug for TrainedPolicy {
 }
 
 impl TrainedPolicy {
-    /// Reads the checkpoint at `path` — a `model.ckpt` or `policy.ckpt`, a checkpoint folder
-    /// holding one (`checkpoints/iter-N`), or a run folder (its `checkpoints/best.ckpt`) —
+    /// Reads the checkpoint at `path` — a `model.ckpt`, `average.ckpt` or `policy.ckpt`, a
+    /// checkpoint folder holding one (`checkpoints/iter-N`; its `average.ckpt`, the run's
+    /// policy, before `model.ckpt`), or a run folder (its `checkpoints/best.ckpt`) —
     /// building its network on `device`. A Decision Transformer is read with the context it
     /// acts with (Online-DT's evaluation context), its return-to-go target and discount.
     ///
@@ -74,13 +75,13 @@ impl TrainedPolicy {
     /// An unreadable, foreign, truncated or corrupt file, naming it.
     pub fn load(path: &Path, device: &Device) -> Result<Self> {
         let path = match path {
-            d if d.is_dir() => ["policy.ckpt", "model.ckpt", "checkpoints/best.ckpt"]
+            d if d.is_dir() => ["policy.ckpt", "average.ckpt", "model.ckpt", "checkpoints/best.ckpt"]
                 .iter()
                 .map(|f| d.join(f))
                 .find(|f| f.is_file())
                 .with_context(|| {
                     format!(
-                        "'{}' holds no policy.ckpt, model.ckpt or checkpoints/best.ckpt (a checkpoint or a run folder was expected)",
+                        "'{}' holds no policy.ckpt, average.ckpt, model.ckpt or checkpoints/best.ckpt (a checkpoint or a run folder was expected)",
                         d.display()
                     )
                 })?,
