@@ -11,14 +11,22 @@
 //! (return-to-go target, iteration), and the others are averaged into it oldest first (give
 //! them oldest first) with [`guro_optim::params::mean_weights`], the same arithmetic as
 //! training with `[extensions] weight_average`. So averaging `iter-K/model.ckpt` (first) with
-//! the `model.ckpt` of the N − 1 evaluations before K reproduces that run's `average.ckpt` at K,
-//! bit for bit.
+//! the `snapshot-*.ckpt` of the N − 1 evaluations before K, from the same folder, reproduces
+//! that run's `average.ckpt` byte for byte. From the `model.ckpt` files of a run trained
+//! without averaging it gives the same weights that run would have averaged.
 
 use std::path::PathBuf;
 
 use burn::tensor::Device;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<PathBuf> = std::env::args_os().skip(1).map(PathBuf::from).collect();
     let [out, base, earlier @ ..] = args.as_slice() else {
         return Err("usage: average_checkpoints OUT.ckpt BASE.ckpt [EARLIER.ckpt ...]".into());

@@ -74,7 +74,7 @@ def load_policy(
     task_config: TaskConfig = None,
     target_return: Optional[float] = None,
 ) -> Policy:
-    """Reads the checkpoint at `path` (``model.ckpt``, ``policy.ckpt`` or a run folder) for
-    `task`; its sizes must be the task's."""
+    """Reads the checkpoint at `path` (``model.ckpt``, ``average.ckpt``, ``policy.ckpt``, a
+    checkpoint folder or a run folder) for `task`; its sizes must be the task's."""
     file, text = overrides(task_config, "task_config")
     return Policy(_guro.Policy(os.fspath(path), task, seed, seconds, file, text, target_return))
