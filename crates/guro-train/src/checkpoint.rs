@@ -138,15 +138,22 @@ pub fn prune(dir: &Path, keep: usize) -> Result<()> {
 
 fn list(dir: &Path) -> Result<Vec<PathBuf>> {
     let root = dir.join("checkpoints");
+    if !root.is_dir() {
+        return Ok(Vec::new());
+    }
+    let folders = entries(&root)?
+        .into_iter()
+        .filter(|(name, p)| p.is_dir() && name.starts_with("iter-") && !name.ends_with(".tmp"));
+    Ok(folders.map(|(_, p)| p).collect())
+}
+
+/// Every entry of folder `dir`, with its file name.
+fn entries(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     let mut out = Vec::new();
-    if root.is_dir() {
-        for e in std::fs::read_dir(&root).with_context(|| format!("cannot list '{}'", root.display()))? {
-            let p = e.with_context(|| format!("cannot list '{}'", root.display()))?.path();
-            let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-            if p.is_dir() && name.starts_with("iter-") && !name.ends_with(".tmp") {
-                out.push(p);
-            }
-        }
+    for e in std::fs::read_dir(dir).with_context(|| format!("cannot list '{}'", dir.display()))? {
+        let p = e.with_context(|| format!("cannot list '{}'", dir.display()))?.path();
+        let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        out.push((name, p));
     }
     Ok(out)
 }
@@ -216,9 +223,7 @@ fn load_snapshots(
     trainer: &Trainer,
 ) -> Result<std::collections::VecDeque<(usize, guro_dt::DecisionTransformer)>> {
     let mut found = Vec::new();
-    for e in std::fs::read_dir(ckpt).with_context(|| format!("cannot list '{}'", ckpt.display()))? {
-        let p = e.with_context(|| format!("cannot list '{}'", ckpt.display()))?.path();
-        let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    for (name, p) in entries(ckpt)? {
         if let Some(it) = name.strip_prefix(SNAPSHOT).and_then(|n| n.strip_suffix(".ckpt")) {
             let it: usize =
                 it.parse().with_context(|| format!("'{}': expected {SNAPSHOT}<iteration>.ckpt", p.display()))?;
