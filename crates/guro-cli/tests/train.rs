@@ -5,7 +5,7 @@ use std::path::Path;
 
 mod common;
 
-use common::{guro, last_json, read_json, rows_without_timing, stderr_of_failure};
+use common::{guro, last_json, metrics_column, metrics_columns, read_json, rows_without_timing, stderr_of_failure};
 use guro_log::LogFile;
 
 const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/smoke.toml");
@@ -24,6 +24,14 @@ fn smoke_with(dir: &Path, name: &str, tables: &str) -> std::path::PathBuf {
     let smoke = std::fs::read_to_string(SMOKE).unwrap();
     std::fs::write(&path, format!("{smoke}\n{tables}")).unwrap();
     path
+}
+
+/// `configs/smoke.toml` evaluating and checkpointing every iteration, and keeping every checkpoint.
+fn smoke_every_iteration() -> String {
+    std::fs::read_to_string(SMOKE)
+        .unwrap()
+        .replace("eval_every = 2", "eval_every = 1")
+        .replace("checkpoint_every = 1", "checkpoint_every = 1\nkeep_checkpoints = 10")
 }
 
 /// Count of messages per topic in a finished MCAP file.
@@ -175,11 +183,7 @@ fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
 fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = tmp.path().join("cfg.toml");
-    let smoke = std::fs::read_to_string(SMOKE).unwrap();
-    let every = smoke
-        .replace("eval_every = 2", "eval_every = 1")
-        .replace("checkpoint_every = 1", "checkpoint_every = 1\nkeep_checkpoints = 10");
-    std::fs::write(&cfg, every).unwrap();
+    std::fs::write(&cfg, smoke_every_iteration()).unwrap();
     let out = tmp.path().join("run");
     train(&[
         "--task",
@@ -191,10 +195,8 @@ fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
-    let column = csv.lines().next().unwrap().split(',').position(|h| h == "eval_mean_reward").unwrap();
-    let rewards: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').nth(column).unwrap().parse().unwrap()).collect();
-    assert_eq!(rewards.len(), 5, "{csv}");
+    let rewards = metrics_column(&out, "eval_mean_reward");
+    assert_eq!(rewards.len(), 5, "{rewards:?}");
     // the last of the best (an equal evaluation later replaces it)
     let best = (0..5).rev().max_by(|&a, &b| rewards[a].total_cmp(&rewards[b])).unwrap() + 1;
     let read = |p: &str| std::fs::read(out.join("checkpoints").join(p)).unwrap();
@@ -205,10 +207,7 @@ fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step() {
 fn weight_averaging_evaluates_the_mean_of_the_last_snapshots_and_leaves_training_alone() {
     use guro_optim::params::{flat_values, mean_weights};
     let tmp = tempfile::tempdir().unwrap();
-    let every = std::fs::read_to_string(SMOKE)
-        .unwrap()
-        .replace("eval_every = 2", "eval_every = 1")
-        .replace("checkpoint_every = 1", "checkpoint_every = 1\nkeep_checkpoints = 10");
+    let every = smoke_every_iteration();
     let (plain, averaged) = (tmp.path().join("plain.toml"), tmp.path().join("averaged.toml"));
     std::fs::write(&plain, &every).unwrap();
     std::fs::write(&averaged, format!("{every}\n[extensions]\nweight_average = 3\n")).unwrap();
@@ -223,16 +222,9 @@ fn weight_averaging_evaluates_the_mean_of_the_last_snapshots_and_leaves_training
     assert_eq!(rows_without_timing(&a), rows_without_timing(&r), "resuming continues the averaged run exactly");
 
     // the updates are the plain run's; the evaluations differ from iteration 2, the first with a snapshot
-    let columns = |dir: &Path, names: &[&str]| -> Vec<Vec<String>> {
-        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-        let at: Vec<usize> = names.iter().map(|n| header.iter().position(|h| h == n).unwrap()).collect();
-        let rows = csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
-        rows.map(|f| at.iter().map(|&i| f[i].clone()).collect()).collect()
-    };
     let training = ["loss", "nll", "entropy", "kl", "mppi_return"];
-    assert_eq!(columns(&p, &training), columns(&a, &training));
-    let (ep, ea) = (columns(&p, &["eval_mean_return"]), columns(&a, &["eval_mean_return"]));
+    assert_eq!(metrics_columns(&p, &training), metrics_columns(&a, &training));
+    let (ep, ea) = (metrics_columns(&p, &["eval_mean_return"]), metrics_columns(&a, &["eval_mean_return"]));
     assert_eq!(ep[0], ea[0], "iteration 1 has no snapshot to average");
     assert_ne!(ep[1..], ea[1..], "the averaged policy was not the one evaluated");
 
@@ -385,10 +377,7 @@ fn an_entropy_bound_out_of_reach_holds_alpha_at_its_cap_instead_of_diverging() {
         smoke_with(tmp.path(), "far.toml", "[optim.dual]\ntarget_entropy = 100.0\nlr = 1000.0\nmax_alpha = 0.4\n");
     let out = tmp.path().join("run");
     train(&["--task", "flat", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
-    let column = csv.lines().next().unwrap().split(',').position(|h| h == "alpha").unwrap();
-    let alphas: Vec<f64> =
-        csv.lines().skip(1).map(|row| row.split(',').nth(column).unwrap().parse().unwrap()).collect();
+    let alphas = metrics_column(&out, "alpha");
     assert!(!alphas.is_empty());
     assert!(alphas.iter().all(|&a| (a - 0.4).abs() < 1e-9), "{alphas:?}");
 }

@@ -189,10 +189,7 @@ pub fn load_trainer(ckpt: &Path, trainer: &mut Trainer) -> Result<()> {
     if file.task != trainer.task.name() {
         bail!("'{}' belongs to task '{}', not '{}'", p.display(), file.task, trainer.task.name());
     }
-    let (model, meta) = guro_dt::checkpoint::load(&ckpt.join("model.ckpt"), &trainer.device)?;
-    if meta.config != trainer.dt_config {
-        bail!("'{}' was trained with another model configuration", ckpt.join("model.ckpt").display());
-    }
+    let (model, meta) = load_model(&ckpt.join("model.ckpt"), trainer)?;
     let state = load_optimizer(&ckpt.join("optimizer.safetensors"))?;
     let optimizer = std::mem::replace(
         &mut trainer.optimizer,
@@ -233,13 +230,22 @@ fn load_snapshots(
     found.sort();
     let mut snapshots = std::collections::VecDeque::with_capacity(found.len());
     for (it, p) in found {
-        let (model, meta) = guro_dt::checkpoint::load(&p, &trainer.device)?;
-        if meta.config != trainer.dt_config {
-            bail!("'{}' was trained with another model configuration", p.display());
-        }
-        snapshots.push_back((it, model));
+        snapshots.push_back((it, load_model(&p, trainer)?.0));
     }
     Ok(snapshots)
+}
+
+/// The DT checkpoint at `path`, on `trainer`'s device, refused unless it has `trainer`'s model
+/// configuration.
+fn load_model(
+    path: &Path,
+    trainer: &Trainer,
+) -> Result<(guro_dt::DecisionTransformer, guro_dt::checkpoint::CheckpointMeta)> {
+    let (model, meta) = guro_dt::checkpoint::load(path, &trainer.device)?;
+    if meta.config != trainer.dt_config {
+        bail!("'{}' was trained with another model configuration", path.display());
+    }
+    Ok((model, meta))
 }
 
 fn save_optimizer(path: &Path, s: &OptimizerState) -> Result<()> {

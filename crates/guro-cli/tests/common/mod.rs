@@ -28,6 +28,23 @@ pub fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{} is not JSON: {e}", path.display()))
 }
 
+/// The named columns of `dir/metrics.csv`, row by row (the header left out).
+pub fn metrics_columns(dir: &Path, names: &[&str]) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let at: Vec<usize> = names
+        .iter()
+        .map(|n| header.iter().position(|h| h == n).unwrap_or_else(|| panic!("no column {n} in {header:?}")))
+        .collect();
+    let rows = text.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>());
+    rows.map(|f| at.iter().map(|&i| f[i].to_string()).collect()).collect()
+}
+
+/// One numeric column of `dir/metrics.csv`.
+pub fn metrics_column(dir: &Path, name: &str) -> Vec<f64> {
+    metrics_columns(dir, &[name]).into_iter().map(|r| r[0].parse().unwrap()).collect()
+}
+
 /// metrics.csv rows without the timing columns (wall_s, sim_s, plan_s, learn_s, eval_s).
 pub fn rows_without_timing(dir: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
