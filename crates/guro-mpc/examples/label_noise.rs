@@ -4,7 +4,11 @@
 //! the spread of the correction (action − feedforward) across seeds (the label noise a DT
 //! imitating one seed sees) against the size of the seed-mean correction (the signal).
 //!
-//! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples]`
+//! With `mean` as the fifth argument the episode is driven by the seed-mean action instead: the
+//! policy a DT that fitted its labels' mean exactly would be. The last line says how far the
+//! episode got and whether it fell.
+//!
+//! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples] [seed0|mean]`
 use guro_mpc::{Mppi, MppiConfig};
 use guro_sim::{Task, World, make_task};
 
@@ -14,6 +18,14 @@ fn main() {
     let n: usize = args.next().map_or(8, |s| s.parse().expect("planners"));
     let seconds: f64 = args.next().map_or(5.0, |s| s.parse().expect("seconds"));
     let samples: usize = args.next().map_or(64, |s| s.parse().expect("samples"));
+    let drive_mean = match args.next().as_deref() {
+        None | Some("seed0") => false,
+        Some("mean") => true,
+        Some(other) => {
+            eprintln!("label_noise: the fifth argument is seed0 or mean (the action that drives), got {other}");
+            std::process::exit(2);
+        }
+    };
     if n < 2 {
         eprintln!("label_noise: the spread across seeds needs at least 2 planners, got {n}");
         std::process::exit(2);
@@ -38,16 +50,20 @@ fn main() {
             .iter_mut()
             .map(|p| p.plan(world.data(), world.last_action()).expect("plan").action.clone())
             .collect();
+        let mut drive = actions[0].clone();
         for j in 0..ad {
             let c: Vec<f64> = actions.iter().map(|a| a[j] - prior[j]).collect();
             let mean = c.iter().sum::<f64>() / n as f64;
+            if drive_mean {
+                drive[j] = prior[j] + mean;
+            }
             let var = c.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
             noise += var;
             signal += mean * mean;
             total += c.iter().map(|x| x * x).sum::<f64>() / n as f64;
             count += 1;
         }
-        let out = world.step_no_reset(task.as_ref(), &actions[0]);
+        let out = world.step_no_reset(task.as_ref(), &drive);
         if (step + 1) % per_second == 0 || step + 1 == steps {
             let k = count as f64;
             println!(
@@ -65,4 +81,5 @@ fn main() {
             break;
         }
     }
+    println!("progress {:.2} m at {:.2} s", task.progress(world.data()), world.data().time());
 }
