@@ -6,9 +6,9 @@
 //!
 //! With `mean` as the fifth argument the episode is driven by the seed-mean action instead: the
 //! policy a DT that fitted its labels' mean exactly would be. The last line says how far the
-//! episode got and whether it fell.
+//! episode got and whether it fell. The sixth argument is the world's seed (default 0).
 //!
-//! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples] [seed0|mean]`
+//! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples] [seed0|mean] [world]`
 use guro_mpc::{Mppi, MppiConfig};
 use guro_sim::{Task, World, make_task};
 
@@ -26,6 +26,7 @@ fn main() {
             std::process::exit(2);
         }
     };
+    let world_seed: u64 = args.next().map_or(0, |s| s.parse().expect("world seed"));
     if n < 2 {
         eprintln!("label_noise: the spread across seeds needs at least 2 planners, got {n}");
         std::process::exit(2);
@@ -34,7 +35,7 @@ fn main() {
     let mut planners: Vec<Mppi> = (0..n)
         .map(|s| Mppi::new(task.clone(), MppiConfig { seed: s as u64, samples, ..Default::default() }).expect("mppi"))
         .collect();
-    let mut world = World::new(task.as_ref(), 0, 0);
+    let mut world = World::new(task.as_ref(), world_seed, 0);
     let ad = task.act_dim();
     let steps = (seconds / task.ctrl_dt()).round() as usize;
     let per_second = (1.0 / task.ctrl_dt()).round() as usize;
