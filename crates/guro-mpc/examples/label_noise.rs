@@ -5,10 +5,11 @@
 //! imitating one seed sees) against the size of the seed-mean correction (the signal).
 //!
 //! With `mean` as the fifth argument the episode is driven by the seed-mean action instead: the
-//! policy a DT that fitted its labels' mean exactly would be. The last line says how far the
-//! episode got and whether it fell. With `seed0:H` or `mean:H` the first H steps of the plan
-//! (seed 0's, or the seed mean of the N plans) are executed before the next is taken: the target
-//! of a DT that predicts chunks of H actions. The sixth argument is the world's seed (default 0).
+//! policy a DT that fitted its labels' mean exactly would be. With `seed0:H` or `mean:H` the
+//! first H steps of the plan (seed 0's, or the seed mean of the N plans) are executed before the
+//! next is taken: the target of a DT that predicts chunks of H actions. The sixth argument is the
+//! world's seed (default 0). The last line says how far the episode got; the line before it says
+//! when it ended, if it ended early (a fall).
 //!
 //! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples] [seed0|mean[:H]] [world]`
 use guro_mpc::{Mppi, MppiConfig};
@@ -76,10 +77,10 @@ fn main() {
                 let mut row_prior = vec![0.0; ad];
                 for k in 0..hold {
                     task.prior_action(t + k as f64 * task.ctrl_dt(), &mut row_prior);
-                    for j in 0..ad {
+                    for (j, &q) in row_prior.iter().enumerate() {
                         let i = k * ad + j;
-                        let mean = plans.iter().map(|p| p[i] - row_prior[j]).sum::<f64>() / n as f64;
-                        rows[i] = row_prior[j] + mean;
+                        let mean = plans.iter().map(|p| p[i] - q).sum::<f64>() / n as f64;
+                        rows[i] = q + mean;
                     }
                 }
                 rows
@@ -88,7 +89,7 @@ fn main() {
             };
         }
         let k = step % hold;
-        let drive = &chunk[k * ad..(k + 1) * ad];
+        let action = &chunk[k * ad..(k + 1) * ad];
         for j in 0..ad {
             let c: Vec<f64> = actions.iter().map(|a| a[j] - prior[j]).collect();
             let mean = c.iter().sum::<f64>() / n as f64;
@@ -98,7 +99,7 @@ fn main() {
             total += c.iter().map(|x| x * x).sum::<f64>() / n as f64;
             count += 1;
         }
-        let out = world.step_no_reset(task.as_ref(), drive);
+        let out = world.step_no_reset(task.as_ref(), action);
         if (step + 1) % per_second == 0 || step + 1 == steps {
             let k = count as f64;
             println!(
