@@ -1,19 +1,41 @@
 //! How much of MPPI's action is a function of the state, and how much is the draw: `N` planners
-//! with seeds 0..N plan at every state of one episode driven by the seed-0 planner (each keeps
-//! its own warm start along the shared trajectory). Per second it prints, over steps and joints,
+//! with seeds 0..N plan at every state of one episode (driven by the seed-0 planner unless the
+//! fifth argument says otherwise; each keeps its own warm start along the shared trajectory). Per second it prints, over steps and joints,
 //! the spread of the correction (action − feedforward) across seeds (the label noise a DT
 //! imitating one seed sees) against the size of the seed-mean correction (the signal).
 //!
-//! With `mean` as the fifth argument the episode is driven by the seed-mean action instead: the
-//! policy a DT that fitted its labels' mean exactly would be. With `seed0:H` or `mean:H` the
-//! first H steps of the plan (seed 0's, or the seed mean of the N plans) are executed before the
-//! next is taken: the target of a DT that predicts chunks of H actions. The sixth argument is the
-//! world's seed (default 0). The last line says how far the episode got; the line before it says
-//! when it ended, if it ended early (a fall).
+//! The fifth argument says which action drives the episode:
+//! - `seed0` (default): the seed-0 planner's, the teacher a DT imitates;
+//! - `mean`: the seed mean of the N actions, the policy a DT that fitted its labels' mean exactly
+//!   would be;
+//! - `mode`: the action of the planner at the densest point of the N (a Gaussian kernel density
+//!   with the median pairwise distance as bandwidth), the policy a multimodal DT acting on its
+//!   most likely mode would be;
+//! - `near`: the action of the planner nearest the action executed last, a policy that keeps to
+//!   the mode it is in;
+//! - `fresh`: seed 0's, with every planner's warm start forgotten before each plan, so that each
+//!   action is a function of the state alone.
 //!
-//! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples] [seed0|mean[:H]] [world]`
+//! With `seed0:H`, `mean:H`, `mode:H` or `near:H` the first H steps of the chosen plan are
+//! executed before the next is taken: the target of a DT that predicts chunks of H actions. The
+//! sixth argument is the world's seed (default 0), the seventh MPPI's refinement iterations per
+//! step (default 1, as the teacher plans). The last line says how far the episode got;
+//! the line before it says when it ended, if it ended early (a fall), and for `mode` and `near`
+//! how often the driving planner changed.
+//!
+//! `cargo run --release -p guro-mpc --example label_noise -- incline 8 5 [samples] [seed0|mean|mode|near|fresh[:H]] [world] [iterations]`
 use guro_mpc::{Mppi, MppiConfig};
 use guro_sim::{Task, World, make_task};
+
+/// Which action drives the episode (the fifth argument).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Drive {
+    Seed0,
+    Mean,
+    Mode,
+    Near,
+    Fresh,
+}
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -21,36 +43,45 @@ fn main() {
     let n: usize = args.next().map_or(8, |s| s.parse().expect("planners"));
     let seconds: f64 = args.next().map_or(5.0, |s| s.parse().expect("seconds"));
     let samples: usize = args.next().map_or(64, |s| s.parse().expect("samples"));
-    let drive = args.next().unwrap_or("seed0".into());
-    let (source, hold) = drive.split_once(':').unwrap_or((drive.as_str(), "1"));
-    let drive_mean = match source {
-        "seed0" => false,
-        "mean" => true,
+    let arg = args.next().unwrap_or("seed0".into());
+    let (source, hold) = arg.split_once(':').unwrap_or((arg.as_str(), "1"));
+    let drive = match source {
+        "seed0" => Drive::Seed0,
+        "mean" => Drive::Mean,
+        "mode" => Drive::Mode,
+        "near" => Drive::Near,
+        "fresh" => Drive::Fresh,
         other => {
-            eprintln!("label_noise: the fifth argument is seed0 or mean[:H] (the action that drives), got {other}");
+            eprintln!(
+                "label_noise: the fifth argument is seed0, mean, mode, near or fresh, with an optional :H (the action that drives), got {other}"
+            );
             std::process::exit(2);
         }
     };
     let hold: usize = match hold.parse() {
         Ok(h) if h >= 1 => h,
         _ => {
-            eprintln!("label_noise: H in {drive} is the number of planned steps executed at a time, at least 1");
+            eprintln!("label_noise: H in {arg} is the number of planned steps executed at a time, at least 1");
             std::process::exit(2);
         }
     };
     let world_seed: u64 = args.next().map_or(0, |s| s.parse().expect("world seed"));
+    let iterations: usize = args.next().map_or(1, |s| s.parse().expect("iterations"));
     if n < 2 {
         eprintln!("label_noise: the spread across seeds needs at least 2 planners, got {n}");
         std::process::exit(2);
     }
     let horizon = MppiConfig::default().horizon;
     if hold > horizon {
-        eprintln!("label_noise: H in {drive} is at most the plan's horizon, {horizon} steps");
+        eprintln!("label_noise: H in {arg} is at most the plan's horizon, {horizon} steps");
         std::process::exit(2);
     }
     let task = make_task(&name, 0).expect("task");
     let mut planners: Vec<Mppi> = (0..n)
-        .map(|s| Mppi::new(task.clone(), MppiConfig { seed: s as u64, samples, ..Default::default() }).expect("mppi"))
+        .map(|s| {
+            Mppi::new(task.clone(), MppiConfig { seed: s as u64, samples, iterations, ..Default::default() })
+                .expect("mppi")
+        })
         .collect();
     let mut world = World::new(task.as_ref(), world_seed, 0);
     let ad = task.act_dim();
@@ -59,6 +90,7 @@ fn main() {
     let (mut noise, mut signal, mut total, mut count) = (0.0, 0.0, 0.0, 0usize);
     let mut prior = vec![0.0; ad];
     let mut chunk: Vec<f64> = Vec::new();
+    let (mut last_pick, mut switches) = (0usize, 0usize);
     println!(
         "second | across-seed std of the correction | RMS of the seed-mean correction | RMS of one seed's correction | noise share of one seed's variance"
     );
@@ -67,11 +99,16 @@ fn main() {
         task.prior_action(t, &mut prior);
         let plans: Vec<Vec<f64>> = planners
             .iter_mut()
-            .map(|p| p.plan(world.data(), world.last_action()).expect("plan").actions.clone())
+            .map(|p| {
+                if drive == Drive::Fresh {
+                    p.reset();
+                }
+                p.plan(world.data(), world.last_action()).expect("plan").actions.clone()
+            })
             .collect();
         let actions: Vec<&[f64]> = plans.iter().map(|p| &p[..ad]).collect();
         if step % hold == 0 {
-            chunk = if drive_mean {
+            chunk = if drive == Drive::Mean {
                 // the feedforward plus the seed-mean correction, row by row
                 let mut rows = vec![0.0; hold * ad];
                 let mut row_prior = vec![0.0; ad];
@@ -84,6 +121,12 @@ fn main() {
                     }
                 }
                 rows
+            } else if matches!(drive, Drive::Mode | Drive::Near) {
+                let pick =
+                    if drive == Drive::Mode { densest(&actions) } else { nearest(&actions, world.last_action()) };
+                switches += usize::from(pick != last_pick);
+                last_pick = pick;
+                plans[pick][..hold * ad].to_vec()
             } else {
                 plans[0][..hold * ad].to_vec()
             };
@@ -117,5 +160,30 @@ fn main() {
             break;
         }
     }
+    if matches!(drive, Drive::Mode | Drive::Near) {
+        println!("the driving planner changed {switches} times");
+    }
     println!("progress {:.2} m at {:.2} s", task.progress(world.data()), world.data().time());
+}
+
+/// The index of the planner whose first action lies where the N first actions are densest: a
+/// Gaussian kernel density at each, with the median pairwise distance as the bandwidth.
+fn densest(actions: &[&[f64]]) -> usize {
+    let d2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
+    let mut pairs: Vec<f64> = Vec::new();
+    for i in 0..actions.len() {
+        for j in i + 1..actions.len() {
+            pairs.push(d2(actions[i], actions[j]));
+        }
+    }
+    pairs.sort_by(f64::total_cmp);
+    let h2 = pairs[pairs.len() / 2].max(1e-12);
+    let density = |i: usize| actions.iter().map(|b| (-d2(actions[i], b) / (2.0 * h2)).exp()).sum::<f64>();
+    (0..actions.len()).max_by(|&i, &j| density(i).total_cmp(&density(j))).unwrap_or(0)
+}
+
+/// The index of the planner whose first action is nearest the action executed last.
+fn nearest(actions: &[&[f64]], last: &[f64]) -> usize {
+    let d2 = |a: &[f64]| a.iter().zip(last).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
+    (0..actions.len()).min_by(|&i, &j| d2(actions[i]).total_cmp(&d2(actions[j]))).unwrap_or(0)
 }
