@@ -73,11 +73,11 @@ impl TrainConfig {
     /// # Example
     /// ```
     /// use guro_train::{ActionSpace, TrainConfig};
-    /// let flat = TrainConfig::recommended("flat").unwrap();
-    /// assert_eq!(flat.extensions.action_space, ActionSpace::Residual);
-    /// assert!(flat.buffer.store_predictions); // the paper's buffer
+    /// let uneven = TrainConfig::recommended("uneven").unwrap();
+    /// assert_eq!(uneven.extensions.action_space, ActionSpace::Residual);
+    /// assert!(uneven.buffer.store_predictions); // the paper's buffer
     /// let incline = TrainConfig::recommended("incline").unwrap();
-    /// assert!(!incline.buffer.store_predictions); // only the executed episodes on the slope
+    /// assert!(!incline.buffer.store_predictions); // only the executed episodes on the slope and on flat
     /// assert_eq!(TrainConfig::default().extensions.action_space, ActionSpace::Full); // the paper's
     /// ```
     pub fn recommended(task: &str) -> Result<Self, guro_log::ContextError> {
@@ -393,9 +393,12 @@ mod tests {
             let c = TrainConfig::recommended(task).unwrap();
             c.validate().unwrap_or_else(|e| panic!("{task}: {e}"));
             assert_eq!((c.extensions.action_space, c.optim.trust.max_kl), (ActionSpace::Residual, 0.05), "{task}");
-            assert_eq!(c.buffer.store_predictions, task != "incline", "{task}");
-            assert_eq!(c.extensions.dagger > 0.0, task == "incline", "{task}");
-            assert_eq!(c.extensions.weight_average, if task == "incline" { 5 } else { 1 }, "{task}");
+            let recipe = matches!(task, "incline" | "flat");
+            assert_eq!(c.buffer.store_predictions, !recipe, "{task}");
+            assert_eq!(c.extensions.dagger > 0.0, recipe, "{task}");
+            assert_eq!(c.extensions.weight_average, if recipe { 5 } else { 1 }, "{task}");
+            assert_eq!(c.optimizer == OptimizerKind::Adam, recipe, "{task}");
+            assert_eq!(c.iterations, if task == "incline" { 24 } else { 12 }, "{task}");
         }
     }
 
