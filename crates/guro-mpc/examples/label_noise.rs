@@ -1,8 +1,9 @@
 //! How much of MPPI's action is a function of the state, and how much is the draw: `N` planners
 //! with seeds 0..N plan at every state of one episode (driven by the seed-0 planner unless the
-//! fifth argument says otherwise; each keeps its own warm start along the shared trajectory). Per second it prints, over steps and joints,
-//! the spread of the correction (action − feedforward) across seeds (the label noise a DT
-//! imitating one seed sees) against the size of the seed-mean correction (the signal).
+//! fifth argument says otherwise; each keeps its own warm start along the shared trajectory).
+//! Per second it prints, over steps and joints, the spread of the correction (action −
+//! feedforward) across seeds (the label noise a DT imitating one seed sees) against the size of
+//! the seed-mean correction (the signal).
 //!
 //! The fifth argument says which action drives the episode:
 //! - `seed0` (default): the seed-0 planner's, the teacher a DT imitates;
@@ -90,7 +91,7 @@ fn main() {
     let (mut noise, mut signal, mut total, mut count) = (0.0, 0.0, 0.0, 0usize);
     let mut prior = vec![0.0; ad];
     let mut chunk: Vec<f64> = Vec::new();
-    let (mut last_pick, mut switches) = (0usize, 0usize);
+    let (mut last_pick, mut switches) = (None::<usize>, 0usize);
     println!(
         "second | across-seed std of the correction | RMS of the seed-mean correction | RMS of one seed's correction | noise share of one seed's variance"
     );
@@ -108,27 +109,29 @@ fn main() {
             .collect();
         let actions: Vec<&[f64]> = plans.iter().map(|p| &p[..ad]).collect();
         if step % hold == 0 {
-            chunk = if drive == Drive::Mean {
-                // the feedforward plus the seed-mean correction, row by row
-                let mut rows = vec![0.0; hold * ad];
-                let mut row_prior = vec![0.0; ad];
-                for k in 0..hold {
-                    task.prior_action(t + k as f64 * task.ctrl_dt(), &mut row_prior);
-                    for (j, &q) in row_prior.iter().enumerate() {
-                        let i = k * ad + j;
-                        let mean = plans.iter().map(|p| p[i] - q).sum::<f64>() / n as f64;
-                        rows[i] = q + mean;
+            chunk = match drive {
+                Drive::Mean => {
+                    // the feedforward plus the seed-mean correction, row by row
+                    let mut rows = vec![0.0; hold * ad];
+                    let mut row_prior = vec![0.0; ad];
+                    for k in 0..hold {
+                        task.prior_action(t + k as f64 * task.ctrl_dt(), &mut row_prior);
+                        for (j, &q) in row_prior.iter().enumerate() {
+                            let i = k * ad + j;
+                            let mean = plans.iter().map(|p| p[i] - q).sum::<f64>() / n as f64;
+                            rows[i] = q + mean;
+                        }
                     }
+                    rows
                 }
-                rows
-            } else if matches!(drive, Drive::Mode | Drive::Near) {
-                let pick =
-                    if drive == Drive::Mode { densest(&actions) } else { nearest(&actions, world.last_action()) };
-                switches += usize::from(pick != last_pick);
-                last_pick = pick;
-                plans[pick][..hold * ad].to_vec()
-            } else {
-                plans[0][..hold * ad].to_vec()
+                Drive::Mode | Drive::Near => {
+                    let pick =
+                        if drive == Drive::Mode { densest(&actions) } else { nearest(&actions, world.last_action()) };
+                    switches += usize::from(last_pick.is_some_and(|last| last != pick));
+                    last_pick = Some(pick);
+                    plans[pick][..hold * ad].to_vec()
+                }
+                Drive::Seed0 | Drive::Fresh => plans[0][..hold * ad].to_vec(),
             };
         }
         let k = step % hold;
@@ -169,21 +172,28 @@ fn main() {
 /// The index of the planner whose first action lies where the N first actions are densest: a
 /// Gaussian kernel density at each, with the median pairwise distance as the bandwidth.
 fn densest(actions: &[&[f64]]) -> usize {
-    let d2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
     let mut pairs: Vec<f64> = Vec::new();
     for i in 0..actions.len() {
         for j in i + 1..actions.len() {
-            pairs.push(d2(actions[i], actions[j]));
+            pairs.push(squared_distance(actions[i], actions[j]));
         }
     }
     pairs.sort_by(f64::total_cmp);
     let h2 = pairs[pairs.len() / 2].max(1e-12);
-    let density = |i: usize| actions.iter().map(|b| (-d2(actions[i], b) / (2.0 * h2)).exp()).sum::<f64>();
-    (0..actions.len()).max_by(|&i, &j| density(i).total_cmp(&density(j))).unwrap_or(0)
+    let density: Vec<f64> = actions
+        .iter()
+        .map(|a| actions.iter().map(|b| (-squared_distance(a, b) / (2.0 * h2)).exp()).sum::<f64>())
+        .collect();
+    (0..actions.len()).max_by(|&i, &j| density[i].total_cmp(&density[j])).unwrap_or(0)
 }
 
 /// The index of the planner whose first action is nearest the action executed last.
 fn nearest(actions: &[&[f64]], last: &[f64]) -> usize {
-    let d2 = |a: &[f64]| a.iter().zip(last).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
-    (0..actions.len()).min_by(|&i, &j| d2(actions[i]).total_cmp(&d2(actions[j]))).unwrap_or(0)
+    let distance: Vec<f64> = actions.iter().map(|a| squared_distance(a, last)).collect();
+    (0..actions.len()).min_by(|&i, &j| distance[i].total_cmp(&distance[j])).unwrap_or(0)
+}
+
+/// |a − b|².
+fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum()
 }
