@@ -18,7 +18,12 @@
 //! every n control steps instead of every second. `ALONE=1` lets the DT drive (MPPI still
 //! plans at every state, so the columns then measure how far the DT's states take it from what
 //! the teacher would do). `HANDOVER=t` lets MPPI drive for the first t seconds and the DT
-//! alone from then on (does the DT hold a gait it did not have to start?).
+//! alone from then on (does the DT hold a gait it did not have to start?). `CONTEXT=teacher`
+//! writes MPPI's action into the DT's context even where the DT drives, `CONTEXT=own` writes
+//! the DT's own action even where MPPI drives (how much does the DT lean on the action tokens
+//! of its history?); by default the context holds the executed action. `LAST=own` puts the DT's
+//! own previous action in the observation's last-action entries even where MPPI drives (how
+//! much does the DT copy the action it sees it took?).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -54,6 +59,15 @@ fn main() -> Result<()> {
         std::env::var("HANDOVER").ok().map(|v| v.parse()).transpose().context("HANDOVER (seconds)")?
     };
 
+    let context = std::env::var("CONTEXT").ok();
+    if context.as_deref().is_some_and(|c| c != "teacher" && c != "own") {
+        anyhow::bail!("CONTEXT must be `teacher` or `own`, not {context:?}");
+    }
+    let own_last = match std::env::var("LAST").ok().as_deref() {
+        None => false,
+        Some("own") => true,
+        Some(other) => anyhow::bail!("LAST must be `own`, not {other:?}"),
+    };
     let device = Device::flex();
     let (model, meta) = guro_dt::checkpoint::load(&path, &device)?;
     let world_seed = EVAL_SEED_BASE + seed;
@@ -69,6 +83,7 @@ fn main() -> Result<()> {
     let mut world = World::new(task.as_ref(), world_seed, 0);
     let mut obs = vec![0.0; task.obs_dim()];
     let mut last = vec![0.0; task.act_dim()];
+    let mut last_dt = vec![0.0; task.act_dim()];
     let mut reward = 0.0;
     let steps_per_s =
         std::env::var("EVERY").ok().and_then(|v| v.parse().ok()).unwrap_or((1.0 / task.ctrl_dt()).round() as usize);
@@ -83,10 +98,15 @@ fn main() -> Result<()> {
     let metrics = loop {
         let alone = handover.is_some_and(|t| world.data().time() >= t - 1e-9);
         let plan = mppi.plan(world.data(), world.last_action())?;
-        world.observe(task.as_ref(), &mut obs);
+        if own_last && world.episode_step() > 0 {
+            task.observe(world.data(), &last_dt, &mut obs);
+        } else {
+            world.observe(task.as_ref(), &mut obs);
+        }
         let mut dt = actor.act(&obs, reward);
         space.execute(task.as_ref(), world.data().time(), &mut dt);
-        if !alone {
+        let teacher_context = context.as_deref().map_or(!alone, |c| c == "teacher");
+        if teacher_context {
             let mut label = plan.action.clone();
             space.label(task.as_ref(), world.data().time(), &mut label);
             actor.record_action(&label);
@@ -99,6 +119,7 @@ fn main() -> Result<()> {
             dtp.push(d - p);
             mp.push(m - p);
         }
+        last_dt.copy_from_slice(&dt);
         let exec = if alone { &dt } else { &plan.action };
         last.copy_from_slice(exec);
         let out = world.step_no_reset(task.as_ref(), exec);
