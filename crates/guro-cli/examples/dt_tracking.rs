@@ -59,10 +59,13 @@ fn main() -> Result<()> {
         std::env::var("HANDOVER").ok().map(|v| v.parse()).transpose().context("HANDOVER (seconds)")?
     };
 
-    let context = std::env::var("CONTEXT").ok();
-    if context.as_deref().is_some_and(|c| c != "teacher" && c != "own") {
-        anyhow::bail!("CONTEXT must be `teacher` or `own`, not {context:?}");
-    }
+    // whether MPPI's action fills the DT's context; None: the executed action's
+    let teacher_context = match std::env::var("CONTEXT").ok().as_deref() {
+        None => None,
+        Some("teacher") => Some(true),
+        Some("own") => Some(false),
+        Some(other) => anyhow::bail!("CONTEXT must be `teacher` or `own`, not {other:?}"),
+    };
     let own_last = match std::env::var("LAST").ok().as_deref() {
         None => false,
         Some("own") => true,
@@ -98,15 +101,11 @@ fn main() -> Result<()> {
     let metrics = loop {
         let alone = handover.is_some_and(|t| world.data().time() >= t - 1e-9);
         let plan = mppi.plan(world.data(), world.last_action())?;
-        if own_last && world.episode_step() > 0 {
-            task.observe(world.data(), &last_dt, &mut obs);
-        } else {
-            world.observe(task.as_ref(), &mut obs);
-        }
+        let seen_last = if own_last { &last_dt } else { world.last_action() };
+        task.observe(world.data(), seen_last, &mut obs);
         let mut dt = actor.act(&obs, reward);
         space.execute(task.as_ref(), world.data().time(), &mut dt);
-        let teacher_context = context.as_deref().map_or(!alone, |c| c == "teacher");
-        if teacher_context {
+        if teacher_context.unwrap_or(!alone) {
             let mut label = plan.action.clone();
             space.label(task.as_ref(), world.data().time(), &mut label);
             actor.record_action(&label);
