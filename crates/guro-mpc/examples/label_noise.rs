@@ -41,9 +41,9 @@ enum Drive {
 fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next().unwrap_or("incline".into());
-    let n: usize = args.next().map_or(8, |s| s.parse().expect("planners"));
-    let seconds: f64 = args.next().map_or(5.0, |s| s.parse().expect("seconds"));
-    let samples: usize = args.next().map_or(64, |s| s.parse().expect("samples"));
+    let n: usize = number(&mut args, "second (planners)", 8);
+    let seconds: f64 = number(&mut args, "third (seconds)", 5.0);
+    let samples: usize = number(&mut args, "fourth (samples)", 64);
     let arg = args.next().unwrap_or("seed0".into());
     let (source, hold) = arg.split_once(':').unwrap_or((arg.as_str(), "1"));
     let drive = match source {
@@ -52,36 +52,28 @@ fn main() {
         "mode" => Drive::Mode,
         "near" => Drive::Near,
         "fresh" => Drive::Fresh,
-        other => {
-            eprintln!(
-                "label_noise: the fifth argument is seed0, mean, mode, near or fresh, with an optional :H (the action that drives), got {other}"
-            );
-            std::process::exit(2);
-        }
+        other => fail(&format!(
+            "the fifth argument is seed0, mean, mode, near or fresh, with an optional :H (the action that drives), got {other}"
+        )),
     };
     let hold: usize = match hold.parse() {
         Ok(h) if h >= 1 => h,
-        _ => {
-            eprintln!("label_noise: H in {arg} is the number of planned steps executed at a time, at least 1");
-            std::process::exit(2);
-        }
+        _ => fail(&format!("H in {arg} is the number of planned steps executed at a time, at least 1")),
     };
-    let world_seed: u64 = args.next().map_or(0, |s| s.parse().expect("world seed"));
-    let iterations: usize = args.next().map_or(1, |s| s.parse().expect("iterations"));
+    let world_seed: u64 = number(&mut args, "sixth (world seed)", 0);
+    let iterations: usize = number(&mut args, "seventh (iterations)", 1);
     if n < 2 {
-        eprintln!("label_noise: the spread across seeds needs at least 2 planners, got {n}");
-        std::process::exit(2);
+        fail(&format!("the spread across seeds needs at least 2 planners, got {n}"))
     }
     let horizon = MppiConfig::default().horizon;
     if hold > horizon {
-        eprintln!("label_noise: H in {arg} is at most the plan's horizon, {horizon} steps");
-        std::process::exit(2);
+        fail(&format!("H in {arg} is at most the plan's horizon, {horizon} steps"))
     }
-    let task = make_task(&name, 0).expect("task");
+    let task = make_task(&name, 0).unwrap_or_else(|e| fail(&format!("the first argument: {e}")));
     let mut planners: Vec<Mppi> = (0..n)
         .map(|s| {
             Mppi::new(task.clone(), MppiConfig { seed: s as u64, samples, iterations, ..Default::default() })
-                .expect("mppi")
+                .unwrap_or_else(|e| fail(&format!("the planner's settings: {e}")))
         })
         .collect();
     let mut world = World::new(task.as_ref(), world_seed, 0);
@@ -104,7 +96,10 @@ fn main() {
                 if drive == Drive::Fresh {
                     p.reset();
                 }
-                p.plan(world.data(), world.last_action()).expect("plan").actions.clone()
+                p.plan(world.data(), world.last_action())
+                    .unwrap_or_else(|e| fail(&format!("planning at {t:.2} s: {e}")))
+                    .actions
+                    .clone()
             })
             .collect();
         let actions: Vec<&[f64]> = plans.iter().map(|p| &p[..ad]).collect();
@@ -167,6 +162,23 @@ fn main() {
         println!("the driving planner changed {switches} times");
     }
     println!("progress {:.2} m at {:.2} s", task.progress(world.data()), world.data().time());
+}
+
+/// The next positional argument parsed as a number, `default` where it is absent; one that does
+/// not parse stops the example with a message naming it.
+fn number<T: std::str::FromStr>(args: &mut impl Iterator<Item = String>, which: &str, default: T) -> T {
+    match args.next() {
+        None => default,
+        Some(s) => {
+            s.parse().unwrap_or_else(|_| fail(&format!("the {which} argument is a non-negative number, got {s}")))
+        }
+    }
+}
+
+/// Prints `message` and exits with status 2.
+fn fail(message: &str) -> ! {
+    eprintln!("label_noise: {message}");
+    std::process::exit(2)
 }
 
 /// The index of the planner whose first action lies where the N first actions are densest: a
