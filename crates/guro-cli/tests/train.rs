@@ -439,6 +439,48 @@ fn eval_reports_the_dt_alone_and_names_a_corrupt_checkpoint() {
     assert!(err.contains("config.toml"), "{err}");
 }
 
+#[test]
+fn an_uneven_policy_is_read_with_the_scan_it_was_trained_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let trunk = tmp.path().join("trunk.toml");
+    std::fs::write(&trunk, "scan_reference = \"trunk\"\n").unwrap();
+    let trunk = trunk.to_str().unwrap();
+    let (straight, resumed) = (tmp.path().join("straight"), tmp.path().join("resumed"));
+    let run = |iterations: &str, out: &Path| {
+        let out = out.to_str().unwrap();
+        train(&[
+            "--task",
+            "uneven",
+            "--config",
+            SMOKE,
+            "--task-config",
+            trunk,
+            "--iterations",
+            iterations,
+            "--out",
+            out,
+        ])
+    };
+    // (the smoke config evaluates every second iteration, and at a run's last)
+    let v = run("4", &straight);
+    run("2", &resumed);
+    // a run begun before the scan's reference existed: its task.toml does not name it, and it
+    // resumes with the scan it began with, not the preset's
+    let task = std::fs::read_to_string(resumed.join("task.toml")).unwrap();
+    assert!(task.contains("scan_reference = \"trunk\"\n"), "{task}");
+    std::fs::write(resumed.join("task.toml"), task.replace("scan_reference = \"trunk\"\n", "")).unwrap();
+    train(&["--resume", resumed.to_str().unwrap(), "--iterations", "4"]);
+    assert_eq!(rows_without_timing(&straight), rows_without_timing(&resumed));
+    // `uneven` measures its scan from the ground: the preset refuses the policy, naming both
+    // encodings, and its own file reads it
+    let ckpt = v["checkpoint"].as_str().unwrap();
+    let eval = ["eval", "--checkpoint", ckpt, "--task", "uneven", "--episodes", "1", "--seconds", "0.2"];
+    let err = failure(&eval);
+    assert!(err.contains("the original encoding") && err.contains("'scan-from-ground'"), "{err}");
+    assert!(err.contains("scan_reference"), "says how to read it: {err}");
+    guro().args(eval).args(["--no-references", "--task-config", trunk]).assert().success();
+}
+
 /// Starts `guro train ARGS OUT` and sends it `signal` once `OUT/metrics.csv` has `rows` rows.
 fn train_until(args: &[&str], out: &Path, rows: usize, signal: &str) -> std::process::Child {
     let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("guro"))

@@ -52,7 +52,8 @@ pub use episode::{BoxError, Controller, EpisodeError, EpisodeRun, Observer, run_
 pub use error::{Result, SimError};
 pub use locomotion::{
     Command, CostTerms, CostWeights, FeedforwardConfig, FeedforwardPattern, GaitConfig, LocomotionConfig,
-    LocomotionTask, PROPRIO_DIM, ResetConfig, SCAN_POINTS, SCAN_SCALE, TASK_NAMES, TerminationConfig, make_task,
+    LocomotionTask, PROPRIO_DIM, ResetConfig, SCAN_POINTS, SCAN_SCALE, ScanReference, TASK_NAMES, TerminationConfig,
+    make_task,
 };
 pub use task::{Data, EpisodeMetrics, SimRng, Task, new_data};
 pub use world::{StepOutcome, World, WorldSnapshot};

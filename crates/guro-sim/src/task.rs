@@ -59,6 +59,13 @@ pub trait Task: Send + Sync {
     /// Observation dimension.
     fn obs_dim(&self) -> usize;
 
+    /// The name of this task's observation encoding where it differs from the one its size has
+    /// always had (default `None`: that one). Checkpoints and datasets record it, and a policy
+    /// is refused by a task of another encoding even where the sizes agree.
+    fn obs_encoding(&self) -> Option<&'static str> {
+        None
+    }
+
     /// Observation ranges that learners normalise by a fixed scale (in the observation's units)
     /// instead of by their spread in the data; default none.
     ///

@@ -3,8 +3,8 @@
 use std::sync::Arc;
 
 use guro_sim::{
-    LocomotionConfig, LocomotionTask, PROPRIO_DIM, SCAN_SCALE, SimError, TASK_NAMES, Task, World, make_task,
-    scene::RobotSource,
+    LocomotionConfig, LocomotionTask, PROPRIO_DIM, SCAN_SCALE, ScanReference, SimError, TASK_NAMES, Task, World,
+    make_task, scene::RobotSource,
 };
 
 const STAND: [f64; 12] = [0.0; 12];
@@ -317,4 +317,42 @@ fn the_gait_clearance_looks_ahead_over_the_next_riser() {
     cfg.gait.clearance_lookahead = 0.0;
     let blind = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap();
     assert_eq!(blind.gait_clearance(w.data()), under);
+}
+
+#[test]
+fn the_ground_scan_is_the_trunk_scan_less_the_trunk_height() {
+    // `uneven` measures its scan from the ground under the trunk; the same world with the
+    // `trunk` reference adds the trunk's height (entry 7, under the trunk) to every entry
+    let ground = make_task("uneven", 3).unwrap();
+    assert_eq!(ground.config().scan_reference, ScanReference::Ground);
+    let cfg = LocomotionConfig { scan_reference: ScanReference::Trunk, ..ground.config().clone() };
+    let trunk = LocomotionTask::new(cfg, &RobotSource::Embedded).unwrap();
+    let (mut wg, mut wt) = (World::new(ground.as_ref(), 3, 0), World::new(&trunk, 3, 0));
+    let (mut og, mut ot) = (vec![0.0; ground.obs_dim()], vec![0.0; trunk.obs_dim()]);
+    for _ in 0..20 {
+        wg.step(ground.as_ref(), &STAND, &mut og);
+        wt.step(&trunk, &STAND, &mut ot);
+    }
+    assert_eq!(og[..PROPRIO_DIM], ot[..PROPRIO_DIM], "the scan's reference changes nothing else");
+    let (g, t) = (&og[PROPRIO_DIM..], &ot[PROPRIO_DIM..]);
+    assert_eq!(g[7], t[7]);
+    assert!(g[7].abs() < 0.1, "standing, the trunk is near its standing height: {}", g[7]);
+    for i in 0..g.len() {
+        assert!(
+            (g[i] + if i == 7 { 0.0 } else { g[7] } - t[i]).abs() < 1e-12,
+            "entry {i}: {} + {} vs {}",
+            g[i],
+            g[7],
+            t[i]
+        );
+    }
+    // the relief shows in the ground entries, and lifting the trunk moves only entry 7
+    assert!(g.iter().enumerate().any(|(i, h)| i != 7 && h.abs() > 1e-3), "{g:?}");
+    wg.data_mut().qpos_mut()[2] += 0.05;
+    wg.data_mut().forward();
+    let mut lifted = vec![0.0; ground.obs_dim()];
+    wg.observe(ground.as_ref(), &mut lifted);
+    let l = &lifted[PROPRIO_DIM..];
+    assert!((l[7] - g[7] - 0.05).abs() < 1e-9, "{} vs {}", l[7], g[7]);
+    assert!((0..g.len()).filter(|&i| i != 7).all(|i| (l[i] - g[i]).abs() < 1e-12));
 }

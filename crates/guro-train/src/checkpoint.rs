@@ -85,6 +85,7 @@ pub fn save_trainer(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
             "target_return": trainer.target_return(),
             "gamma": trainer.config.gamma,
             "action_space": trainer.config.extensions.action_space,
+            "obs_encoding": trainer.task.obs_encoding(),
         }),
     };
     let model = dir.join("model.ckpt");

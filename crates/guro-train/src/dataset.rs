@@ -71,6 +71,10 @@ pub struct DatasetMeta {
     pub mppi: serde_json::Value,
     /// The guro-rs version that recorded it.
     pub version: String,
+    /// The observation encoding ([`Task::obs_encoding`]; `None`, and absent in datasets
+    /// recorded before encodings were recorded: the original one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_encoding: Option<String>,
 }
 
 /// One recorded episode.
@@ -196,6 +200,7 @@ pub fn record(
         task_config,
         mppi: serde_json::to_value(mppi)?,
         version: env!("CARGO_PKG_VERSION").into(),
+        obs_encoding: task.obs_encoding().map(String::from),
     };
     Ok(Dataset { meta, episodes: out })
 }
@@ -350,10 +355,11 @@ impl Dataset {
         Ok(Self { meta, episodes })
     }
 
-    /// Checks that the dataset was recorded on a task of `task`'s name and shapes.
+    /// Checks that the dataset was recorded on a task of `task`'s name, shapes and observation
+    /// encoding.
     ///
     /// # Errors
-    /// Another task, or other observation or action sizes, naming `source`.
+    /// Another task, other observation or action sizes or another encoding, naming `source`.
     pub fn check_task(&self, task: &dyn Task, source: &Path) -> Result<()> {
         let m = &self.meta;
         if m.task != task.name() || m.obs_dim != task.obs_dim() || m.act_dim != task.act_dim() {
@@ -367,6 +373,9 @@ impl Dataset {
                 task.obs_dim(),
                 task.act_dim()
             );
+        }
+        if let Err(e) = crate::trained::same_encoding(m.obs_encoding.as_deref(), task) {
+            bail!("the dataset '{}' was recorded with {e}", source.display());
         }
         if self.episodes.iter().all(DatasetEpisode::is_empty) {
             bail!("the dataset '{}' holds no steps", source.display());
@@ -402,6 +411,7 @@ mod tests {
                 task_config: serde_json::Value::Null,
                 mppi: serde_json::Value::Null,
                 version: "test".into(),
+                obs_encoding: None,
             },
             episodes: vec![ep(3, 1.0, false), ep(2, 2.0, true)],
         }

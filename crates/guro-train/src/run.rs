@@ -282,10 +282,11 @@ fn prepare<C: LearnerConfig>(
                 run.version
             );
         }
-        // the task must load too before anything is rewritten
-        let task_cfg =
-            crate::overlay::overlay_file(&LocomotionConfig::preset(&run.task, run.seed)?, &dir.join("task.toml"))
-                .map_err(|e| written_by(dir, &run, e))?;
+        // the task must load too before anything is rewritten. The run's task.toml holds every
+        // field of its day; one added since takes its default, the behaviour from before it
+        // existed (an `uneven` run begun with the scan measured from the trunk keeps it)
+        let task_cfg = crate::overlay::overlay_file(&LocomotionConfig::default(), &dir.join("task.toml"))
+            .map_err(|e| written_by(dir, &run, e))?;
         write_atomic(&cfg_path, toml::to_string(&cfg).context("cannot serialise the config")?.as_bytes())?;
         return Ok((dir.clone(), cfg, run, task_cfg));
     }

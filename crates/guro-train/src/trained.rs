@@ -37,6 +37,21 @@ use crate::error::{Context, Result};
 use crate::eval::{EvalLog, evaluate};
 use guro_log::bail;
 
+/// `Ok` when observations of encoding `stored` (`None`: the original one) are `task`'s; else
+/// the clause "observations …, but task … encodes them …" for the caller's sentence.
+pub(crate) fn same_encoding(stored: Option<&str>, task: &dyn Task) -> std::result::Result<(), String> {
+    let name = |e: Option<&str>| e.map_or_else(|| "the original encoding".to_string(), |e| format!("'{e}'"));
+    if stored == task.obs_encoding() {
+        return Ok(());
+    }
+    Err(format!(
+        "observations of {}, but task '{}' encodes them as {} (a --task-config file's `scan_reference` chooses the height scan's: `trunk` is the original encoding, `ground` is 'scan-from-ground')",
+        name(stored),
+        task.name(),
+        name(task.obs_encoding())
+    ))
+}
+
 /// A policy checkpoint, loaded.
 pub struct TrainedPolicy {
     path: PathBuf,
@@ -158,10 +173,11 @@ impl TrainedPolicy {
         }
     }
 
-    /// A policy whose observation and action sizes are not `task`'s is an error naming both.
+    /// A policy whose observation and action sizes, or observation encoding
+    /// ([`Task::obs_encoding`]), are not `task`'s is an error naming both.
     ///
     /// # Errors
-    /// The sizes differ.
+    /// The sizes or the encodings differ.
     pub fn check_task(&self, task: &dyn Task) -> Result<()> {
         let (obs, act) = self.sizes();
         if obs != task.obs_dim() || act != task.act_dim() {
@@ -173,7 +189,20 @@ impl TrainedPolicy {
                 task.act_dim()
             );
         }
+        if let Err(e) = same_encoding(self.obs_encoding(), task) {
+            bail!("'{}' was trained on {e}", self.path.display());
+        }
         Ok(())
+    }
+
+    /// The observation encoding it was trained on ([`Task::obs_encoding`]; `None` for the
+    /// original one, and for checkpoints written before encodings were recorded).
+    #[must_use]
+    pub fn obs_encoding(&self) -> Option<&str> {
+        match &self.kind {
+            Kind::Dt { meta, .. } => meta.extra.get("obs_encoding").and_then(serde_json::Value::as_str),
+            Kind::Mlp { meta, .. } => meta.obs_encoding.as_deref(),
+        }
     }
 
     /// One episode of `task` per world seed in `seeds` with the policy acting alone (see
@@ -276,5 +305,16 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let err = TrainedPolicy::load(dir.path(), &Device::flex()).unwrap_err().to_string();
         assert!(err.contains("checkpoints/best.ckpt") && err.contains(&dir.path().display().to_string()), "{err}");
+    }
+
+    #[test]
+    fn observations_of_another_encoding_are_refused_naming_both() {
+        let (uneven, flat) = (guro_sim::make_task("uneven", 0).unwrap(), guro_sim::make_task("flat", 0).unwrap());
+        assert_eq!(same_encoding(Some("scan-from-ground"), uneven.as_ref()), Ok(()));
+        assert_eq!(same_encoding(None, flat.as_ref()), Ok(()));
+        let err = same_encoding(None, uneven.as_ref()).unwrap_err();
+        assert!(err.contains("the original encoding") && err.contains("'scan-from-ground'"), "{err}");
+        let err = same_encoding(Some("scan-from-ground"), flat.as_ref()).unwrap_err();
+        assert!(err.contains("observations of 'scan-from-ground'") && err.contains("task 'flat'"), "{err}");
     }
 }

@@ -294,6 +294,7 @@ fn scripted_dataset(task: &Arc<dyn Task>, episodes: usize) -> Dataset {
         task_config: serde_json::Value::Null,
         mppi: serde_json::Value::Null,
         version: "test".into(),
+        obs_encoding: task.obs_encoding().map(String::from),
     };
     Dataset { meta, episodes }
 }

@@ -183,6 +183,31 @@ pub enum FeedforwardPattern {
     Trot,
 }
 
+/// What the height scan's entries are measured from ([`LocomotionConfig::scan_reference`]).
+///
+/// Both give 21 entries in metres, clipped to ±1; they differ by the trunk height over the
+/// ground under it, which [`ScanReference::Trunk`] adds to every entry and
+/// [`ScanReference::Ground`] keeps in the one entry under the trunk.
+///
+/// # Example
+/// ```
+/// use guro_sim::{LocomotionConfig, ScanReference};
+/// assert_eq!(LocomotionConfig::preset("uneven", 0).unwrap().scan_reference, ScanReference::Ground);
+/// assert_eq!(LocomotionConfig::preset("incline", 0).unwrap().scan_reference, ScanReference::Trunk);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScanReference {
+    /// Every entry is the trunk's height over the point, less the standing height:
+    /// `base_z − h(point) − 0.425`. The trunk's bobbing moves all entries together.
+    #[default]
+    Trunk,
+    /// The entry under the trunk (x = y = 0) is the trunk's height over the ground there, less
+    /// the standing height, `base_z − h(0) − 0.425`; every other entry is the ground under the
+    /// trunk less the ground at the point, `h(0) − h(point)`: the terrain's shape alone.
+    Ground,
+}
+
 /// Failure conditions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -243,6 +268,8 @@ pub struct LocomotionConfig {
     pub success_distance: f64,
     /// Append the height scan to the observation. Default false (flat).
     pub height_scan: bool,
+    /// What the scan's entries are measured from. Default `trunk`; `uneven` uses `ground`.
+    pub scan_reference: ScanReference,
     /// Stage cost weights.
     pub cost: CostWeights,
     /// The foot pattern: its clock and phases for the gait term and the feedforward.
@@ -268,6 +295,7 @@ impl Default for LocomotionConfig {
             action_scale: 0.5,
             success_distance: 3.0,
             height_scan: false,
+            scan_reference: ScanReference::Trunk,
             cost: CostWeights::default(),
             gait: GaitConfig::default(),
             feedforward: FeedforwardConfig::default(),
@@ -299,6 +327,9 @@ impl LocomotionConfig {
                 description: "seeded heightfield, relief up to 6 cm at 0.2 m scale, friction 1.0, 0.5 m/s".into(),
                 terrain: TerrainConfig { kind: TerrainKind::Heightfield, seed, ..Default::default() },
                 height_scan: true,
+                // with the trunk's height in every entry, the DT falls in more held-out episodes
+                // than without a scan at 2-4 cm of relief (BENCHMARKS.md, session 36)
+                scan_reference: ScanReference::Ground,
                 ..base
             },
             "stairs" => {
@@ -352,6 +383,21 @@ impl LocomotionConfig {
             other => return Err(SimError::UnknownTask { name: other.to_string() }),
         };
         Ok(cfg)
+    }
+
+    /// The observation encoding's name where it is not the one its size has always had
+    /// ([`crate::Task::obs_encoding`]): `scan-from-ground` for a height scan measured from the
+    /// ground ([`ScanReference::Ground`]), `None` otherwise.
+    ///
+    /// # Example
+    /// ```
+    /// use guro_sim::LocomotionConfig;
+    /// assert_eq!(LocomotionConfig::preset("uneven", 0).unwrap().obs_encoding(), Some("scan-from-ground"));
+    /// assert_eq!(LocomotionConfig::preset("stairs", 0).unwrap().obs_encoding(), None);
+    /// ```
+    #[must_use]
+    pub fn obs_encoding(&self) -> Option<&'static str> {
+        (self.height_scan && self.scan_reference == ScanReference::Ground).then_some("scan-from-ground")
     }
 
     pub(super) fn validate(&self) -> Result<usize> {

@@ -15,7 +15,7 @@
 //! | 24..36 | q̇, action order | rad/s |
 //! | 36..48 | last action | 1 |
 //! | 48..50 | gait clock: sin and cos of 2π · (t · `gait.frequency`) — the phase of the gait the cost and the feedforward follow | 1 |
-//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m), `base_z − h(point) − 0.425`, clipped to ±1; learners divide it by the fixed [`SCAN_SCALE`] rather than by its spread in the data ([`Task::fixed_obs_scales`]) | m |
+//! | 50..71 | height scan (terrain tasks): for 7 × 3 points ahead of / around the trunk in its yaw frame (x ∈ {−0.3 … 0.6} step 0.15 m, y ∈ {−0.15, 0, 0.15} m; x-major, so the point under the trunk is entry 50 + 7), by [`ScanReference`]: `base_z − h(point) − 0.425` (`trunk`: `stairs`, `incline`), or the terrain's shape `h(0) − h(point)` with the trunk's height `base_z − h(0) − 0.425` in the entry under it (`ground`: `uneven`); clipped to ±1; learners divide it by the fixed [`SCAN_SCALE`] rather than by its spread in the data ([`Task::fixed_obs_scales`]) | m |
 //!
 //! # Stage cost ℓ (reward r = −ℓ)
 //!
@@ -44,7 +44,7 @@ mod cost;
 
 pub use config::{
     Command, CostWeights, FeedforwardConfig, FeedforwardPattern, GaitConfig, LocomotionConfig, PROPRIO_DIM,
-    ResetConfig, SCAN_POINTS, SCAN_SCALE, TASK_NAMES, TerminationConfig,
+    ResetConfig, SCAN_POINTS, SCAN_SCALE, ScanReference, TASK_NAMES, TerminationConfig,
 };
 use config::{LOOKAHEAD_POINTS, SCAN_X, SCAN_Y};
 pub use cost::CostTerms;
@@ -420,6 +420,10 @@ impl Task for LocomotionTask {
         PROPRIO_DIM + if self.config.height_scan { SCAN_POINTS } else { 0 }
     }
 
+    fn obs_encoding(&self) -> Option<&'static str> {
+        self.config.obs_encoding()
+    }
+
     fn fixed_obs_scales(&self) -> Vec<(std::ops::Range<usize>, f64)> {
         if self.config.height_scan { vec![(PROPRIO_DIM..PROPRIO_DIM + SCAN_POINTS, SCAN_SCALE)] } else { Vec::new() }
     }
@@ -498,12 +502,20 @@ impl Task for LocomotionTask {
         if self.config.height_scan {
             let (_, _, yaw) = b.rot.euler_angles();
             let (s, c) = yaw.sin_cos();
+            let under = self.terrain.height(b.pos.x, b.pos.y);
             let mut k = PROPRIO_DIM;
             for dx in SCAN_X {
                 for dy in SCAN_Y {
                     let x = b.pos.x + c * dx - s * dy;
                     let y = b.pos.y + s * dx + c * dy;
-                    out[k] = (b.pos.z - self.terrain.height(x, y) - HOME_HEIGHT).clamp(-1.0, 1.0);
+                    let h = self.terrain.height(x, y);
+                    let trunk_over_point = b.pos.z - h - HOME_HEIGHT;
+                    out[k] = match self.config.scan_reference {
+                        ScanReference::Trunk => trunk_over_point,
+                        ScanReference::Ground if dx == 0.0 && dy == 0.0 => trunk_over_point,
+                        ScanReference::Ground => under - h,
+                    }
+                    .clamp(-1.0, 1.0);
                     k += 1;
                 }
             }

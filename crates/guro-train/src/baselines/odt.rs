@@ -687,6 +687,7 @@ impl Odt {
                 "gamma": self.config.gamma,
                 "action_space": self.config.run.action_space,
                 "eval_context": self.config.eval_context,
+                "obs_encoding": self.task.obs_encoding(),
             }),
         }
     }

@@ -39,6 +39,10 @@ pub struct PolicyMeta {
     pub normalizer: ObsNormalizer,
     /// How its output is executed.
     pub action_space: ActionSpace,
+    /// The observation encoding it was trained on ([`guro_sim::Task::obs_encoding`]; `None`,
+    /// and absent in files written before encodings were recorded: the original one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_encoding: Option<String>,
 }
 
 /// Whether the file at `path` is a baseline policy file (by its header).

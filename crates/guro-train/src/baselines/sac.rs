@@ -450,6 +450,7 @@ impl Sac {
             config: self.actor.config().clone(),
             normalizer: self.normalizer.clone().unwrap_or_else(|| ObsNormalizer::identity(self.task.obs_dim())),
             action_space: self.config.run.action_space,
+            obs_encoding: self.task.obs_encoding().map(String::from),
         }
     }
 }
