@@ -181,7 +181,8 @@ pub struct TrainArgs {
     /// included (overrides the config's budget; with --resume, extends it).
     #[arg(long, value_name = "S", value_parser = parse_seconds)]
     pub wall_seconds: Option<f64>,
-    /// Seed of everything random in the run.
+    /// Seed of everything random in the run, the terrain included: every episode of a run
+    /// plays on the one `uneven` heightfield this seed draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Print a JSON object as the last line of stdout.
@@ -230,7 +231,9 @@ pub struct EvalArgs {
     /// Episode length in simulated seconds.
     #[arg(long, default_value_t = 10.0, value_parser = parse_seconds, allow_hyphen_values = true)]
     pub seconds: f64,
-    /// Seed: episode i starts from world seed 2^40 + seed·10^6 + i (the held-out range).
+    /// Seed: episode i starts from world seed 2^40 + seed·10^6 + i (the held-out range). It
+    /// also draws the terrain, so on `uneven` a seed no run trained with is also ground no run
+    /// trained on (unless --task-config sets `terrain.seed`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Return-to-go target of a Decision Transformer [default: the one stored in the

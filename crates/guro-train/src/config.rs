@@ -73,11 +73,11 @@ impl TrainConfig {
     /// # Example
     /// ```
     /// use guro_train::{ActionSpace, TrainConfig};
-    /// let uneven = TrainConfig::recommended("uneven").unwrap();
-    /// assert_eq!(uneven.extensions.action_space, ActionSpace::Residual);
-    /// assert!(uneven.buffer.store_predictions); // the paper's buffer
+    /// let stairs = TrainConfig::recommended("stairs").unwrap();
+    /// assert_eq!(stairs.extensions.action_space, ActionSpace::Residual);
+    /// assert!(stairs.buffer.store_predictions); // the paper's buffer
     /// let incline = TrainConfig::recommended("incline").unwrap();
-    /// assert!(!incline.buffer.store_predictions); // only the executed episodes on the slope and on flat
+    /// assert!(!incline.buffer.store_predictions); // only the executed episodes on the incline, flat and uneven
     /// assert_eq!(TrainConfig::default().extensions.action_space, ActionSpace::Full); // the paper's
     /// ```
     pub fn recommended(task: &str) -> Result<Self, guro_log::ContextError> {
@@ -393,7 +393,7 @@ mod tests {
             let c = TrainConfig::recommended(task).unwrap();
             c.validate().unwrap_or_else(|e| panic!("{task}: {e}"));
             assert_eq!((c.extensions.action_space, c.optim.trust.max_kl), (ActionSpace::Residual, 0.05), "{task}");
-            let recipe = matches!(task, "incline" | "flat");
+            let recipe = matches!(task, "incline" | "flat" | "uneven");
             assert_eq!(c.buffer.store_predictions, !recipe, "{task}");
             assert_eq!(c.extensions.dagger > 0.0, recipe, "{task}");
             assert_eq!(c.extensions.weight_average, if recipe { 5 } else { 1 }, "{task}");
