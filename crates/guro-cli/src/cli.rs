@@ -236,6 +236,12 @@ pub struct EvalArgs {
     /// trained on (unless --task-config sets `terrain.seed`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Grounds to spread the episodes over: episode i plays on the terrain drawn by seed + (i
+    /// mod N), from the same start state as with one ground, and the references play the same
+    /// episodes. Only a seeded ground (`uneven`'s heightfield) differs between seeds, so N > 1
+    /// is refused on the other tasks.
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub terrains: u64,
     /// Return-to-go target of a Decision Transformer [default: the one stored in the
     /// checkpoint by training].
     #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]

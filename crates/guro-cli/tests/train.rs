@@ -5,13 +5,16 @@ use std::path::Path;
 
 mod common;
 
-use common::{guro, last_json, metrics_column, metrics_columns, read_json, rows_without_timing, stderr_of_failure};
+use common::{
+    guro, json_of_success, last_json, metrics_column, metrics_columns, read_json, rows_without_timing,
+    stderr_of_failure,
+};
 use guro_log::LogFile;
 
 const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/smoke.toml");
 
 fn train(args: &[&str]) -> serde_json::Value {
-    last_json(&guro().arg("train").args(args).arg("--json").assert().success().get_output().stdout.clone())
+    json_of_success(guro().arg("train").args(args).arg("--json"))
 }
 
 fn failure(args: &[&str]) -> String {
@@ -251,8 +254,7 @@ fn weight_averaging_evaluates_the_mean_of_the_last_snapshots_and_leaves_training
     // guro eval on a checkpoint folder reads its averaged policy
     let eval = |path: &Path| {
         let args = ["eval", "--task", "flat", "--episodes", "1", "--seconds", "0.2", "--no-references", "--json"];
-        let out = guro().args(args).arg("--checkpoint").arg(path).assert().success().get_output().stdout.clone();
-        last_json(&out)["mean_reward"].clone()
+        json_of_success(guro().args(args).arg("--checkpoint").arg(path))["mean_reward"].clone()
     };
     assert_eq!(eval(&ckpt(4, "")), eval(&ckpt(4, "average.ckpt")));
 }
@@ -274,14 +276,18 @@ fn a_residual_dt_is_evaluated_in_its_own_action_space() {
     // `guro eval` of the final checkpoint replays the run's last evaluation only if it adds the
     // feedforward back (flat has a trot prior, so the full-space reading would differ)
     let eval = |ckpt: &str| {
-        let out = guro()
-            .args(["eval", "--checkpoint", ckpt, "--task", "flat", "--episodes", "1", "--seconds", "0.2", "--json"])
-            .assert()
-            .success()
-            .get_output()
-            .stdout
-            .clone();
-        last_json(&out)
+        json_of_success(guro().args([
+            "eval",
+            "--checkpoint",
+            ckpt,
+            "--task",
+            "flat",
+            "--episodes",
+            "1",
+            "--seconds",
+            "0.2",
+            "--json",
+        ]))
     };
     let e = eval(v["checkpoint"].as_str().unwrap());
     assert_eq!(e["mean_return"], v["final_eval"]["mean_return"], "eval {e} vs train {}", v["final_eval"]);
@@ -479,6 +485,64 @@ fn an_uneven_policy_is_read_with_the_scan_it_was_trained_on() {
     assert!(err.contains("the original encoding") && err.contains("'scan-from-ground'"), "{err}");
     assert!(err.contains("scan_reference"), "says how to read it: {err}");
     guro().args(eval).args(["--no-references", "--task-config", trunk]).assert().success();
+    // --terrains 2: episode i plays on ground i mod 2 from the start state it has on one ground,
+    // and the references play the same episodes
+    let on = |terrain_config: &Path, episodes: &str, extra: &[&str]| {
+        json_of_success(
+            guro()
+                .args([
+                    "eval",
+                    "--checkpoint",
+                    ckpt,
+                    "--task",
+                    "uneven",
+                    "--seconds",
+                    "1",
+                    "--json",
+                    "--episodes",
+                    episodes,
+                ])
+                .arg("--task-config")
+                .arg(terrain_config)
+                .args(extra),
+        )
+    };
+    let ground1 = tmp.path().join("ground1.toml");
+    std::fs::write(&ground1, "scan_reference = \"trunk\"\n[terrain]\nseed = 1\n").unwrap();
+    let spread = on(Path::new(trunk), "2", &["--terrains", "2"]);
+    let (zero, one) = (on(Path::new(trunk), "1", &[]), on(&ground1, "2", &[]));
+    let first_of_one = on(&ground1, "1", &[]);
+    assert_eq!(spread["terrains"], 2);
+    assert_eq!(spread["per_episode"][0], zero["per_episode"][0]);
+    assert_eq!(spread["per_episode"][1], one["per_episode"][1]);
+    assert_ne!(spread["per_episode"][0], one["per_episode"][0], "the grounds differ");
+    let refs = |v: &serde_json::Value, who: &str| v["references"][who]["mean_return"].as_f64().unwrap();
+    for who in ["free", "teacher"] {
+        // the second episode on ground 1 alone, from the means over one and two episodes there
+        let second = 2.0 * refs(&one, who) - refs(&first_of_one, who);
+        let expected = (refs(&zero, who) + second) / 2.0;
+        assert!((refs(&spread, who) - expected).abs() < 1e-9, "{who}: {} vs {expected}", refs(&spread, who));
+    }
+    // refused where it would mean nothing: a ground no seed draws (flat, or one a task config
+    // fixes), or one MCAP log of two worlds
+    let err = failure(&["eval", "--checkpoint", ckpt, "--task", "flat", "--terrains", "3"]);
+    assert!(err.contains("--terrains 3") && err.contains("task 'flat' has the same ground"), "{err}");
+    let err = failure(&[
+        "eval",
+        "--checkpoint",
+        ckpt,
+        "--task",
+        "uneven",
+        "--task-config",
+        ground1.to_str().unwrap(),
+        "--terrains",
+        "2",
+    ]);
+    assert!(err.contains("--terrains 2") && err.contains("terrain.seed"), "{err}");
+    let log = tmp.path().join("two.mcap");
+    let err =
+        failure(&[&eval[..], &["--task-config", trunk, "--terrains", "2", "--log", log.to_str().unwrap()]].concat());
+    assert!(err.contains("--log") && !log.exists(), "{err}");
 }
 
 /// Starts `guro train ARGS OUT` and sends it `signal` once `OUT/metrics.csv` has `rows` rows.
@@ -702,7 +766,7 @@ fn eval_reads_the_policy_against_its_references_on_exactly_its_episodes() {
     let v = train(&["--task", "flat", "--config", SMOKE, "--out", dir.to_str().unwrap()]);
     let ckpt = v["checkpoint"].as_str().unwrap();
     let args = ["eval", "--checkpoint", ckpt, "--task", "flat", "--episodes", "2", "--seconds", "0.2", "--seed", "3"];
-    let e = last_json(&guro().args(args).arg("--json").assert().success().get_output().stdout.clone());
+    let e = json_of_success(guro().args(args).arg("--json"));
     let r = &e["references"];
     assert_eq!((r["free"]["episodes"].as_u64(), r["teacher"]["episodes"].as_u64()), (Some(2), Some(2)));
     // the same world seeds as the DT's episodes: the standing pose (the full action space's

@@ -318,9 +318,10 @@ impl Trainer {
             let t_ref = Instant::now();
             let seeds = self.eval_seeds();
             let space = cfg.extensions.action_space;
-            let (free, teacher, physics) = crate::eval::reference_runs(&self.task, &seeds, space, &cfg.mppi)?;
+            let runs = crate::eval::reference_runs(&self.task, &seeds, space, &cfg.mppi)?;
+            let (free, teacher) = (EvalSummary::of(&runs.free), EvalSummary::of(&runs.teacher));
             self.progress.references = Some(ReferenceRewards { free: free.mean_reward, teacher: teacher.mean_reward });
-            self.progress.sim_steps_total += physics;
+            self.progress.sim_steps_total += runs.physics;
             self.progress.timers.eval_s += t_ref.elapsed().as_secs_f64();
         }
         self.progress.iteration = k;

@@ -233,8 +233,8 @@ impl References {
         mppi: &guro_mpc::MppiConfig,
         policy: &EvalSummary,
     ) -> Result<Self> {
-        let (free, teacher, _) = reference_runs(task, seeds, space, mppi)?;
-        Ok(Self::read(policy, free, teacher))
+        let runs = reference_runs(task, seeds, space, mppi)?;
+        Ok(Self::read(policy, EvalSummary::of(&runs.free), EvalSummary::of(&runs.teacher)))
     }
 
     /// `policy` read against already measured references.
@@ -245,8 +245,18 @@ impl References {
     }
 }
 
-/// The free gait's and the teacher's summaries on `seeds`, and every physics step they took
-/// (the planner's model rollouts included).
+/// What [`reference_runs`] measured: one episode per seed of each reference, in the seeds' order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceRuns {
+    /// The action space's zero output.
+    pub free: Vec<EpisodeMetrics>,
+    /// MPPI.
+    pub teacher: Vec<EpisodeMetrics>,
+    /// Every physics step both took, the planner's model rollouts included.
+    pub physics: u64,
+}
+
+/// The free gait and the teacher, each driving one episode per seed in `seeds`.
 ///
 /// # Errors
 /// Planner errors.
@@ -255,20 +265,20 @@ pub fn reference_runs(
     seeds: &[u64],
     space: ActionSpace,
     mppi: &guro_mpc::MppiConfig,
-) -> Result<(EvalSummary, EvalSummary, u64)> {
-    let mut free_run = Vec::with_capacity(seeds.len());
-    let mut teacher_run = Vec::with_capacity(seeds.len());
+) -> Result<ReferenceRuns> {
+    let mut free = Vec::with_capacity(seeds.len());
+    let mut teacher = Vec::with_capacity(seeds.len());
     let mut physics = 0;
     for &seed in seeds {
-        free_run.push(run_episode(task.as_ref(), seed, &mut Free(space), &mut [])?.metrics);
+        free.push(run_episode(task.as_ref(), seed, &mut Free(space), &mut [])?.metrics);
         let mut planner = guro_mpc::Mppi::new(task.clone(), guro_mpc::MppiConfig { seed, ..mppi.clone() })?;
         let mut counted = Counted { planner: &mut planner, physics: 0 };
-        teacher_run.push(run_episode(task.as_ref(), seed, &mut counted, &mut [])?.metrics);
+        teacher.push(run_episode(task.as_ref(), seed, &mut counted, &mut [])?.metrics);
         physics += counted.physics;
     }
-    let steps: usize = free_run.iter().chain(&teacher_run).map(|m| m.length).sum();
+    let steps: usize = free.iter().chain(&teacher).map(|m| m.length).sum();
     physics += (steps * task.substeps()) as u64;
-    Ok((EvalSummary::of(&free_run), EvalSummary::of(&teacher_run), physics))
+    Ok(ReferenceRuns { free, teacher, physics })
 }
 
 /// MPPI, counting the physics steps of its plans.

@@ -52,7 +52,9 @@ pub use buffer::{BufferCounts, ReplayBuffer, TrajectoryKind};
 pub use config::{BufferConfig, ConfigError, DtConfig, Extensions, OptimConfig, TrainConfig};
 pub use dataset::{Dataset, DatasetEpisode, DatasetMeta};
 pub use error::{Result, TrainError};
-pub use eval::{EVAL_SEED_BASE, EvalLog, EvalSummary, References, evaluate, evaluate_controller, learning_fraction};
+pub use eval::{
+    EVAL_SEED_BASE, EvalLog, EvalSummary, ReferenceRuns, References, evaluate, evaluate_controller, learning_fraction,
+};
 pub use learner::{Algorithm, Report};
 pub use overlay::{overlay, overlay_file};
 pub use run::{

@@ -17,6 +17,11 @@ pub fn last_json(out: &[u8]) -> serde_json::Value {
     serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
 }
 
+/// Runs `cmd`, expects success, returns the JSON object on the last line of its stdout.
+pub fn json_of_success(cmd: &mut Command) -> serde_json::Value {
+    last_json(&cmd.assert().success().get_output().stdout)
+}
+
 /// Runs `cmd`, expects failure, returns stderr.
 pub fn stderr_of_failure(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&cmd.assert().failure().get_output().stderr).to_string()
