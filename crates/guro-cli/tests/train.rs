@@ -523,10 +523,11 @@ fn an_uneven_policy_is_read_with_the_scan_it_was_trained_on() {
         let expected = (refs(&zero, who) + second) / 2.0;
         assert!((refs(&spread, who) - expected).abs() < 1e-9, "{who}: {} vs {expected}", refs(&spread, who));
     }
-    // refused where it would mean nothing: a ground no seed draws (flat, or one a task config
-    // fixes), or one MCAP log of two worlds
+    // a seed whose world seeds overflow a u64
     let err = failure(&[&eval[..], &["--seed", "18446744073709"]].concat());
     assert!(err.contains("--seed 18446744073709 is too large"), "{err}");
+    // refused where it would mean nothing: a ground no seed draws (flat, or one a task config
+    // fixes), or one MCAP log of two worlds
     let err = failure(&["eval", "--checkpoint", ckpt, "--task", "flat", "--terrains", "3"]);
     assert!(err.contains("--terrains 3") && err.contains("task 'flat' has the same ground"), "{err}");
     let err = failure(&[

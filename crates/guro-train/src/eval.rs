@@ -221,23 +221,8 @@ pub struct References {
 }
 
 impl References {
-    /// Runs both references on `seeds` (MPPI with `mppi`, seeded per episode with the world
-    /// seed, as in training) and reads `policy` — the evaluated policy's summary — against them.
-    ///
-    /// # Errors
-    /// Planner errors.
-    pub fn measure(
-        task: &std::sync::Arc<dyn Task>,
-        seeds: &[u64],
-        space: ActionSpace,
-        mppi: &guro_mpc::MppiConfig,
-        policy: &EvalSummary,
-    ) -> Result<Self> {
-        let runs = reference_runs(task, seeds, space, mppi)?;
-        Ok(Self::read(policy, EvalSummary::of(&runs.free), EvalSummary::of(&runs.teacher)))
-    }
-
-    /// `policy` read against already measured references.
+    /// `policy` read against the references' summaries on its own episodes (see
+    /// [`reference_runs`]).
     #[must_use]
     pub fn read(policy: &EvalSummary, free: EvalSummary, teacher: EvalSummary) -> Self {
         let learning_fraction = learning_fraction(policy.mean_reward, free.mean_reward, teacher.mean_reward);
