@@ -183,27 +183,33 @@ fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
 }
 
 #[test]
-fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step() {
+fn best_ckpt_is_the_evaluation_with_the_best_reward_per_step_or_with_choose_last_the_last() {
     let tmp = tempfile::tempdir().unwrap();
-    let cfg = tmp.path().join("cfg.toml");
-    std::fs::write(&cfg, smoke_every_iteration()).unwrap();
-    let out = tmp.path().join("run");
-    train(&[
-        "--task",
-        "incline",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--iterations",
-        "5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = |name: &str, config: String| {
+        let cfg = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&cfg, config).unwrap();
+        let out = tmp.path().join(name);
+        let (c, o) = (cfg.to_str().unwrap(), out.to_str().unwrap());
+        train(&["--task", "flat", "--config", c, "--iterations", "5", "--out", o]);
+        out
+    };
+    let out = run("best", smoke_every_iteration());
     let rewards = metrics_column(&out, "eval_mean_reward");
     assert_eq!(rewards.len(), 5, "{rewards:?}");
     // the last of the best (an equal evaluation later replaces it)
     let best = (0..5).rev().max_by(|&a, &b| rewards[a].total_cmp(&rewards[b])).unwrap() + 1;
-    let read = |p: &str| std::fs::read(out.join("checkpoints").join(p)).unwrap();
-    assert_eq!(read("best.ckpt"), read(&format!("iter-{best:06}/model.ckpt")), "iteration {best} of {rewards:?}");
+    let read = |out: &Path, p: &str| std::fs::read(out.join("checkpoints").join(p)).unwrap();
+    assert!(
+        read(&out, "best.ckpt") == read(&out, &format!("iter-{best:06}/model.ckpt")),
+        "iteration {best} of {rewards:?}"
+    );
+
+    // choose = "last" keeps the last evaluation's policy and changes nothing else (this run's
+    // best evaluation comes before its last, so best.ckpt differs between the two)
+    assert_ne!(best, 5, "{rewards:?}");
+    let last = run("last", format!("choose = \"last\"\n{}", smoke_every_iteration()));
+    assert_eq!(rows_without_timing(&out), rows_without_timing(&last), "the choice changed training or evaluation");
+    assert!(read(&last, "best.ckpt") == read(&last, "iter-000005/model.ckpt"), "best.ckpt is not iteration 5's policy");
 }
 
 #[test]
@@ -370,6 +376,8 @@ fn config_errors_name_the_key() {
     assert!(e.contains("optim.dual.beta") && e.contains("max_alpha"), "{e}");
     let e = bad("[mppi]\nsamples = 0");
     assert!(e.contains("mppi.samples"), "{e}");
+    let e = bad("choose = \"first\"");
+    assert!(e.contains("choose") && e.contains("best") && e.contains("last"), "{e}");
     let e = bad("iterations = [");
     assert!(e.contains("malformed TOML") && e.contains("bad.toml"), "{e}");
 }

@@ -111,6 +111,39 @@ pub fn save_trainer(dir: &Path, trainer: &Trainer) -> Result<PathBuf> {
 /// The name prefix of the weight-averaging snapshots in a checkpoint folder.
 const SNAPSHOT: &str = "snapshot-";
 
+/// Which evaluated policy a run keeps as `checkpoints/best.ckpt`, the file `guro eval` reads
+/// from a run folder.
+///
+/// # Example
+/// ```
+/// use guro_train::checkpoint::Choice;
+/// assert_eq!(Choice::default(), Choice::Best);
+/// assert!(Choice::Best.keeps(-0.5, Some(-0.5))); // the evaluation that set the best so far
+/// assert!(!Choice::Best.keeps(-0.9, Some(-0.5)));
+/// assert!(Choice::Last.keeps(-0.9, Some(-0.5))); // every evaluation replaces the one before
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Choice {
+    /// The evaluation with the best mean reward per step (the last of equals).
+    #[default]
+    Best,
+    /// The latest evaluation, so the run's policy is that of its last iteration.
+    Last,
+}
+
+impl Choice {
+    /// Whether an evaluation scoring `mean_reward` per step replaces `best.ckpt`, given the
+    /// best score of the run's evaluations so far, this one included.
+    #[must_use]
+    pub fn keeps(self, mean_reward: f64, best_so_far: Option<f64>) -> bool {
+        match self {
+            Self::Best => best_so_far == Some(mean_reward),
+            Self::Last => true,
+        }
+    }
+}
+
 /// Copies `model` to `checkpoints/best.ckpt` (atomically).
 ///
 /// # Errors

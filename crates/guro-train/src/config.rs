@@ -4,6 +4,7 @@
 //! resolved configuration is written to every run folder as `config.toml`.
 
 use crate::ActionSpace;
+use crate::checkpoint::Choice;
 use guro_dt::DecisionTransformerConfig;
 use guro_mpc::MppiConfig;
 use guro_optim::{EntropyDual, MetricConfig, OptimizerKind, TrustRegionConfig};
@@ -38,6 +39,9 @@ pub struct TrainConfig {
     /// The evaluation return-to-go target is this multiple of the best discounted return of
     /// the real MPPI episodes in the buffer (1 = "do as well as the planner did").
     pub eval_target_scale: f64,
+    /// Which evaluated policy `checkpoints/best.ckpt` keeps: `best`, the evaluation with the
+    /// best mean reward per step, or `last`, the latest (the policy of the last iteration).
+    pub choose: Choice,
     /// Write a resumable checkpoint every this many iterations (and after the last one, and
     /// on Ctrl-C).
     pub checkpoint_every: usize,
@@ -99,6 +103,7 @@ impl Default for TrainConfig {
             eval_every: 10,
             eval_episodes: 5,
             eval_target_scale: 1.0,
+            choose: Choice::Best,
             checkpoint_every: 5,
             keep_checkpoints: 3,
             log_eval_episodes: 1,
@@ -399,6 +404,14 @@ mod tests {
             assert_eq!(c.extensions.weight_average, if recipe { 5 } else { 1 }, "{task}");
             assert_eq!(c.optimizer == OptimizerKind::Adam, recipe, "{task}");
             assert_eq!(c.iterations, if task == "incline" { 24 } else { 12 }, "{task}");
+            let last = task == "uneven";
+            assert_eq!(c.choose, if last { Choice::Last } else { Choice::Best }, "{task}");
+            let dagger = match task {
+                "uneven" => 0.75,
+                _ if recipe => 0.5,
+                _ => 0.0,
+            };
+            assert_eq!(c.extensions.dagger, dagger, "{task}");
         }
     }
 

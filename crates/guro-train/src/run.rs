@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::algorithm::{Progress, Trainer};
-use crate::checkpoint;
+use crate::checkpoint::{self, Choice};
 use crate::config::TrainConfig;
 use crate::eval::{EvalLog, EvalSummary};
 use crate::learner::{Algorithm, Report};
@@ -147,6 +147,7 @@ impl LearnerConfig for TrainConfig {
             checkpoint_every: self.checkpoint_every,
             keep_checkpoints: self.keep_checkpoints,
             log_eval_episodes: self.log_eval_episodes,
+            choose: self.choose,
         }
     }
     fn episode_seconds(&self) -> f64 {
@@ -225,7 +226,7 @@ pub struct TrainSummary {
     pub run_dir: String,
     /// The final checkpoint's model file (`guro eval --checkpoint`).
     pub checkpoint: Option<String>,
-    /// The best evaluation's model file.
+    /// `checkpoints/best.ckpt`, the policy of the evaluation the run keeps ([`Choice`]).
     pub best_checkpoint: Option<String>,
     /// The learner.
     pub algo: Algo,
@@ -567,6 +568,8 @@ pub struct RunSettings {
     pub keep_checkpoints: usize,
     /// Evaluation episodes of each evaluation written to the log.
     pub log_eval_episodes: usize,
+    /// Which evaluation `checkpoints/best.ckpt` keeps.
+    pub choose: Choice,
 }
 
 /// Drives `algorithm` on `task` in the run folder `dir` until `settings.iterations`, `stop` or
@@ -682,11 +685,11 @@ pub fn run_loop<A: Algorithm>(
         write_atomic(&csv_path, format!("{}\n{}\n", table.header(), rows.join("\n")).as_bytes())?;
         let eval = record.evaluation();
         finished = done(algorithm, eval.is_some());
-        let improved = eval.is_some_and(|e| algorithm.progress().best_eval_reward == Some(e.mean_reward));
-        if k.is_multiple_of(settings.checkpoint_every) || finished || improved {
+        let chosen = eval.is_some_and(|e| settings.choose.keeps(e.mean_reward, algorithm.progress().best_eval_reward));
+        if k.is_multiple_of(settings.checkpoint_every) || finished || chosen {
             let p = save(algorithm)?;
             checkpoint::prune(dir, settings.keep_checkpoints)?;
-            if improved {
+            if chosen {
                 best = Some(checkpoint::save_best(dir, &p)?);
             }
             last_ckpt = Some(p);

@@ -117,6 +117,7 @@ impl RunSchedule {
             checkpoint_every: self.checkpoint_every,
             keep_checkpoints: self.keep_checkpoints,
             log_eval_episodes: self.log_eval_episodes,
+            choose: crate::checkpoint::Choice::Best,
         }
     }
 }
