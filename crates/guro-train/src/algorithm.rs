@@ -80,8 +80,9 @@ pub struct Progress {
     /// evaluation target is derived from it).
     pub best_mppi_return: Option<f64>,
     /// Best evaluation mean reward per step so far; `checkpoints/best.ckpt` is the model that
-    /// reached it (unless the run chooses the last, [`crate::checkpoint::Choice::Last`]). Per step, not per episode: an episode ends at a fall, so a policy that falls
-    /// sooner collects a less negative return (BENCHMARKS.md, session 25).
+    /// reached it (unless the run chooses the last, [`crate::checkpoint::Choice::Last`]). Per
+    /// step, not per episode: an episode ends at a fall, so a policy that falls sooner collects
+    /// a less negative return (BENCHMARKS.md, session 25).
     #[serde(default)]
     pub best_eval_reward: Option<f64>,
     /// Log-clock position for the next evaluation episode (ns).
