@@ -163,6 +163,30 @@ fn resume_continues_exactly() {
 }
 
 #[test]
+fn run_json_records_the_cpu_and_a_resume_on_another_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let o = out.to_str().unwrap();
+    train(&["--task", "flat", "--config", SMOKE, "--iterations", "1", "--out", o]);
+    let run_json = out.join("run.json");
+    let mut run = read_json(&run_json);
+    let here = guro_train::run::cpu_vector_isa();
+    assert_eq!(run["cpu"], here, "{run}");
+    let resume = |iterations: &str| {
+        let output = guro().args(["train", "--resume", o, "--iterations", iterations]).assert().success();
+        String::from_utf8_lossy(&output.get_output().stderr).to_string()
+    };
+    let e = resume("2");
+    assert!(!e.contains("resumes on one with"), "a resume on the same CPU warned:\n{e}");
+    let other = if here == "avx512f" { "avx2+fma" } else { "avx512f" };
+    run["cpu"] = other.into();
+    std::fs::write(&run_json, serde_json::to_vec_pretty(&run).unwrap()).unwrap();
+    let e = resume("3");
+    assert!(e.contains(&format!("started on a CPU with {other} and resumes on one with {here}")), "{e}");
+    assert_eq!(read_json(&run_json)["cpu"], other, "the resume rewrote where the run started");
+}
+
+#[test]
 fn dagger_rollouts_let_the_dt_act_and_stay_deterministic() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = smoke_with(tmp.path(), "dagger.toml", "[extensions]\ndagger = 1.0\ndagger_start = 2\n");

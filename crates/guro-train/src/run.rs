@@ -5,7 +5,7 @@
 //! runs/incline-riemannian-seed0-20261214-101500/
 //! ├── config.toml        resolved TrainConfig (the run's own, used by --resume)
 //! ├── task.toml          resolved task configuration
-//! ├── run.json           task, seed, command line
+//! ├── run.json           algorithm, task, seed, version, the CPU's vector set
 //! ├── metrics.csv        one row per iteration
 //! ├── summary.json       what the run reports, once finished (absent while it runs or is stopped)
 //! ├── train.mcap         /train/scalars, evaluation episodes (/sim/state, /tf, /episode), /log
@@ -217,6 +217,46 @@ pub struct RunFile {
     pub seed: u64,
     /// guro-rs version that created the run.
     pub version: String,
+    /// The widest vector instructions of the CPU the run started on ([`cpu_vector_isa`]);
+    /// `None` in runs written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<String>,
+}
+
+/// The widest vector instruction set this CPU offers of those burn's CPU kernels dispatch on at
+/// run time: `avx512f`, `avx2+fma`, `sse4.1` (x86-64), `neon` (aarch64) or `scalar`.
+///
+/// The same seed replays bit for bit on one instruction set, whatever the thread count, but
+/// the kernels of two sets round differently, and a training run amplifies the last-digit
+/// differences into another run. So `run.json` records it, and a run resumed on another set
+/// says so.
+///
+/// # Example
+/// ```
+/// let isa = guro_train::run::cpu_vector_isa();
+/// assert!(["avx512f", "avx2+fma", "sse4.1", "neon", "scalar"].contains(&isa));
+/// ```
+#[must_use]
+pub fn cpu_vector_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512f";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            return "avx2+fma";
+        }
+        if std::arch::is_x86_feature_detected!("sse4.1") {
+            return "sse4.1";
+        }
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        if std::arch::is_aarch64_feature_detected!("neon") {
+            return "neon";
+        }
+    }
+    "scalar"
 }
 
 /// What a finished (or interrupted) run reports; `guro train --json` prints it.
@@ -309,7 +349,13 @@ fn prepare<C: LearnerConfig>(
         &dir.join("task.toml"),
         toml::to_string(&task_cfg).context("cannot serialise the task config")?.as_bytes(),
     )?;
-    let run = RunFile { algo, task: opts.task.clone(), seed: opts.seed, version: env!("CARGO_PKG_VERSION").into() };
+    let run = RunFile {
+        algo,
+        task: opts.task.clone(),
+        seed: opts.seed,
+        version: env!("CARGO_PKG_VERSION").into(),
+        cpu: Some(cpu_vector_isa().into()),
+    };
     write_atomic(&dir.join("run.json"), &serde_json::to_vec_pretty(&run)?)?;
     Ok((dir, cfg, run, task_cfg))
 }
@@ -412,7 +458,17 @@ fn read_run_file(dir: &Path) -> Result<RunFile> {
     }
     let rp = dir.join("run.json");
     let bytes = std::fs::read(&rp).with_context(|| format!("cannot read '{}'", rp.display()))?;
-    Ok(serde_json::from_slice(&bytes).with_context(|| format!("'{}' is not a valid run file", rp.display()))?)
+    let run: RunFile =
+        serde_json::from_slice(&bytes).with_context(|| format!("'{}' is not a valid run file", rp.display()))?;
+    let here = cpu_vector_isa();
+    if let Some(cpu) = run.cpu.as_deref().filter(|&c| c != here) {
+        tracing::warn!(
+            "'{}' started on a CPU with {cpu} and resumes on one with {here}: burn's kernels round \
+             differently there, so from here on it is not the run an uninterrupted one would have been",
+            dir.display()
+        );
+    }
+    Ok(run)
 }
 
 /// A run folder that this version cannot read: says which version wrote it when that differs.
