@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 use burn::tensor::Device;
 use guro_sim::{BoxError, Controller, StepOutcome, Task, World, run_episode};
-use guro_train::{Acting, EVAL_SEED_BASE, EvalSummary, TrainedPolicy};
+use guro_train::{Acting, EvalSummary, TrainedPolicy};
 
 /// The members acting together: the mean of their executed actions.
 struct Ensemble {
@@ -85,14 +85,12 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         obs: vec![0.0; grounds[0].obs_dim()],
         reward: 0.0,
     };
-    let mut metrics = Vec::with_capacity(episodes as usize);
-    for i in 0..episodes {
+    let world_seeds = guro_train::eval::held_out_seeds(seed, episodes)
+        .ok_or("SEED is too large: the world seeds 2^40 + SEED·10^6 + i must fit a u64")?;
+    let mut metrics = Vec::with_capacity(world_seeds.len());
+    for (i, &world_seed) in (0..).zip(&world_seeds) {
         ensemble.members.iter_mut().for_each(Acting::reset);
         ensemble.reward = 0.0;
-        let world_seed = seed
-            .checked_mul(1_000_000)
-            .and_then(|s| s.checked_add(EVAL_SEED_BASE + i))
-            .ok_or("SEED is too large: the world seeds 2^40 + SEED·10^6 + i must fit a u64")?;
         metrics.push(run_episode(&grounds[(i % terrains) as usize], world_seed, &mut ensemble, &mut [])?.metrics);
     }
     let s = EvalSummary::of(&metrics);

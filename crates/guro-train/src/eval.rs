@@ -27,6 +27,21 @@ pub fn eval_seeds(n: usize) -> Vec<u64> {
     (0..n as u64).map(|i| EVAL_SEED_BASE + i).collect()
 }
 
+/// The world seeds of `guro eval --seed seed --episodes n`: episode i starts from world seed
+/// 2^40 + seed·10^6 + i, in the held-out range, so that evaluations with different seeds play
+/// different episodes. `None` when they do not fit a u64.
+///
+/// # Example
+/// ```
+/// use guro_train::eval::held_out_seeds;
+/// assert_eq!(held_out_seeds(3, 2), Some(vec![(1 << 40) + 3_000_000, (1 << 40) + 3_000_001]));
+/// assert_eq!(held_out_seeds(u64::MAX, 1), None);
+/// ```
+#[must_use]
+pub fn held_out_seeds(seed: u64, n: u64) -> Option<Vec<u64>> {
+    (0..n).map(|i| seed.checked_mul(1_000_000).and_then(|s| s.checked_add(EVAL_SEED_BASE + i))).collect()
+}
+
 /// Aggregate metrics of a set of evaluation episodes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {

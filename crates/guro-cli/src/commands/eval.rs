@@ -12,7 +12,7 @@ use serde_json::json;
 use crate::cli::EvalArgs;
 use crate::report;
 use guro_log::{RunLog, RunMeta};
-use guro_train::{EVAL_SEED_BASE, EvalLog, EvalSummary, References, TrainedPolicy};
+use guro_train::{EvalLog, EvalSummary, References, TrainedPolicy};
 
 /// What `guro eval --json` prints.
 #[derive(Debug, Serialize)]
@@ -52,12 +52,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let grounds = grounds(args)?;
     let task = grounds[0].clone();
     let device = Device::flex();
-    let seeds: Vec<u64> = (0..args.episodes)
-        .map(|i| args.seed.checked_mul(1_000_000).and_then(|s| s.checked_add(EVAL_SEED_BASE + i)))
-        .collect::<Option<_>>()
-        .with_context(|| {
-            format!("--seed {} is too large: episode i starts from world seed 2^40 + seed·10^6 + i, a u64", args.seed)
-        })?;
+    let seeds = guro_train::eval::held_out_seeds(args.seed, args.episodes).with_context(|| {
+        format!("--seed {} is too large: episode i starts from world seed 2^40 + seed·10^6 + i, a u64", args.seed)
+    })?;
     let trained = TrainedPolicy::load(&args.checkpoint, &device)?.with_target_return(args.target_return);
     for ground in &grounds {
         trained.check_task(ground.as_ref())?;
