@@ -10,10 +10,8 @@
 //! ```
 //!
 //! It prints one JSON line: the members, episodes, successes, falls and mean reward per step.
-//! BENCHMARKS.md (session 49) has what it measured on `uneven`: three seeds' DTs acting together
-//! walk more than the mean of the three in most recipes, and more than each of them with the
-//! default, but less than each with another recipe. Training such an ensemble is not part of
-//! `guro` yet; this example measures it on runs trained apart.
+//! The members are checkpoints trained apart (for instance one run per seed); what it measured
+//! is in BENCHMARKS.md (session 49).
 
 use std::path::PathBuf;
 
