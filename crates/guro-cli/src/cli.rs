@@ -220,8 +220,10 @@ impl From<AlgoArg> for guro_train::Algo {
 pub struct EvalArgs {
     /// A policy checkpoint (`model.ckpt` or `average.ckpt` of GuRO, `policy.ckpt` of SAC/TRPO,
     /// `best.ckpt`), a checkpoint folder, or a run folder (its `checkpoints/best.ckpt`).
-    #[arg(long, value_name = "PATH")]
-    pub checkpoint: PathBuf,
+    /// Repeated, the policies act together as an ensemble: each acts on the same observations
+    /// and the mean of their actions is executed (e.g. one run per seed).
+    #[arg(long, value_name = "PATH", required = true)]
+    pub checkpoint: Vec<PathBuf>,
     /// Task to evaluate on (see `guro tasks`).
     #[arg(long)]
     pub task: String,

@@ -290,6 +290,52 @@ fn weight_averaging_evaluates_the_mean_of_the_last_snapshots_and_leaves_training
 }
 
 #[test]
+fn several_checkpoints_act_together_as_an_ensemble() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str, seed: &str, config: &Path| {
+        let dir = tmp.path().join(name);
+        train(&[
+            "--task",
+            "incline",
+            "--config",
+            config.to_str().unwrap(),
+            "--seed",
+            seed,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        dir.to_str().unwrap().to_string()
+    };
+    let (a, b) = (run("a", "0", Path::new(SMOKE)), run("b", "1", Path::new(SMOKE)));
+    let eval = |checkpoints: &[&str]| {
+        let mut cmd = guro();
+        cmd.args(["eval", "--task", "incline", "--episodes", "2", "--seconds", "0.3", "--no-references", "--json"]);
+        for c in checkpoints {
+            cmd.args(["--checkpoint", c]);
+        }
+        json_of_success(&mut cmd)
+    };
+    let (alone, twice, pair) = (eval(&[&a]), eval(&[&a, &a]), eval(&[&a, &b]));
+    assert_eq!(alone["policy"], "dt");
+    assert_eq!(alone["members"].as_array().unwrap().len(), 1);
+    // the mean of two copies' actions is the policy's own: the same episodes to the bit
+    assert_eq!(twice["per_episode"], alone["per_episode"]);
+    assert_eq!(twice["policy"], "ensemble");
+    assert!(twice["target_return"].is_null(), "each member has its own target: {twice}");
+    let members = pair["members"].as_array().unwrap();
+    assert_eq!(members.len(), 2);
+    assert!(members[1]["checkpoint"].as_str().unwrap().contains("/b/"), "{pair}");
+    assert!(members.iter().all(|m| m["target_return"].is_number() && m["policy"] == "dt"), "{pair}");
+    assert_ne!(pair["per_episode"], alone["per_episode"]);
+    assert_ne!(pair["per_episode"], eval(&[&b])["per_episode"]);
+    // members that cannot share an action are refused, naming both
+    let residual = smoke_with(tmp.path(), "residual.toml", "[extensions]\naction_space = \"residual\"\n");
+    let c = run("c", "0", &residual);
+    let err = failure(&["eval", "--checkpoint", &a, "--checkpoint", &c, "--task", "incline"]);
+    assert!(err.contains("cannot act as one ensemble") && err.contains("/c/") && err.contains("Residual"), "{err}");
+}
+
+#[test]
 fn a_residual_dt_is_evaluated_in_its_own_action_space() {
     let tmp = tempfile::tempdir().unwrap();
     let smoke = std::fs::read_to_string(SMOKE).unwrap();

@@ -23,12 +23,13 @@ pub struct Policy {
 
 #[pymethods]
 impl Policy {
-    /// Reads `path` (a checkpoint or a run folder) for the task as `Env` builds it; a Decision
-    /// Transformer is conditioned on `target_return` if given, else on its stored target.
+    /// Reads `paths` (checkpoints or run folders; several act together as an ensemble) for the
+    /// task as `Env` builds it; a Decision Transformer is conditioned on `target_return` if
+    /// given, else on its stored target.
     #[new]
-    #[pyo3(signature = (path, task, seed=0, seconds=10.0, task_config_file=None, task_config_json=None, target_return=None))]
+    #[pyo3(signature = (paths, task, seed=0, seconds=10.0, task_config_file=None, task_config_json=None, target_return=None))]
     fn new(
-        path: &str,
+        paths: Vec<String>,
         task: &str,
         seed: u64,
         seconds: f64,
@@ -39,9 +40,12 @@ impl Policy {
         let task =
             build_task(task, seed, seconds, &Overrides { file: task_config_file, json: task_config_json }, None)?;
         let device = Device::flex();
-        let trained = TrainedPolicy::load(std::path::Path::new(path), &device)
-            .map_err(bad_input)?
-            .with_target_return(target_return);
+        let members = paths
+            .iter()
+            .map(|p| TrainedPolicy::load(std::path::Path::new(p), &device))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(bad_input)?;
+        let trained = TrainedPolicy::ensemble(members).map_err(bad_input)?.with_target_return(target_return);
         trained.check_task(task.as_ref()).map_err(bad_input)?;
         let acting = Box::new(Mutex::new(trained.acting(&device)));
         Ok(Self { task, trained: Box::new(trained), acting })
@@ -77,7 +81,7 @@ impl Policy {
         crate::task::TaskInfo::of(&self.task)
     }
 
-    /// Which learner wrote it: `dt`, `odt`, `sac` or `trpo`.
+    /// Which learner wrote it: `dt`, `odt`, `sac` or `trpo`; `ensemble` for several.
     #[getter]
     fn algo(&self) -> &str {
         self.trained.algo()
@@ -92,15 +96,22 @@ impl Policy {
         }
     }
 
-    /// The return-to-go a Decision Transformer is conditioned on (`None` for an MLP).
+    /// The return-to-go a Decision Transformer is conditioned on (`None` for an MLP or an
+    /// ensemble).
     #[getter]
     fn target_return(&self) -> Option<f64> {
         self.trained.target_return()
     }
 
-    /// The file read.
+    /// The file read (an ensemble's first member's).
     #[getter]
     fn path(&self) -> String {
         self.trained.path().display().to_string()
+    }
+
+    /// The files read, one per member.
+    #[getter]
+    fn paths(&self) -> Vec<String> {
+        self.trained.members().iter().map(|m| m.path().display().to_string()).collect()
     }
 }

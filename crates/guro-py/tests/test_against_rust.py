@@ -42,16 +42,19 @@ def test_the_teacher_driving_the_env_matches_guro_mpc(run_guro):
     assert info["episode"]["length"] == rust["length"]
 
 
-@pytest.mark.parametrize("algo, config", [("dt", "smoke.toml"), ("sac", "smoke-sac.toml")])
+@pytest.mark.parametrize("algo, config", [("dt", "smoke.toml"), ("sac", "smoke-sac.toml"), ("ensemble", "smoke.toml")])
 def test_a_trained_policy_acts_as_guro_eval(run_guro, repo_root, tmp_path, algo, config):
-    run = tmp_path / "run"
-    args = ["train", "--task", "flat", "--config", os.path.join(repo_root, "configs", config), "--out", str(run)]
-    if algo != "dt":
-        args += ["--algo", algo]
-    run_guro(*args)
-    rust = run_guro("eval", "--checkpoint", str(run), "--task", "flat", "--episodes", "2", "--seconds", "0.3", "--no-references")
-    policy = guro.load_policy(run, task="flat", seconds=0.3)
-    assert policy.algo == algo and policy.target_return == rust["target_return"]
+    runs = [tmp_path / "run", tmp_path / "run-seed1"][: 2 if algo == "ensemble" else 1]
+    for seed, run in enumerate(runs):
+        args = ["train", "--task", "flat", "--config", os.path.join(repo_root, "configs", config), "--out", str(run)]
+        if algo == "sac":
+            args += ["--algo", algo]
+        run_guro(*args, "--seed", str(seed))
+    checkpoints = [a for run in runs for a in ("--checkpoint", str(run))]
+    rust = run_guro("eval", *checkpoints, "--task", "flat", "--episodes", "2", "--seconds", "0.3", "--no-references")
+    policy = guro.load_policy(runs if algo == "ensemble" else runs[0], task="flat", seconds=0.3)
+    assert policy.algo == algo == rust["policy"] and policy.target_return == rust["target_return"]
+    assert policy.paths == [m["checkpoint"] for m in rust["members"]]
     env = guro.make("flat", seed=0, seconds=0.3)
     for i, expected in enumerate(rust["per_episode"]):
         # guro eval --seed 0 runs the world seeds EVAL_SEED_BASE (2^40) + i

@@ -1,7 +1,8 @@
 //! A trained policy read from disk, whichever learner wrote it: GuRO's or Online-DT's Decision
 //! Transformer (`model.ckpt`) or a SAC/TRPO MLP (`policy.ckpt`), told apart by the file's
-//! header. It evaluates on held-out seeds ([`TrainedPolicy::evaluate`], what `guro eval` runs)
-//! or acts one step at a time ([`Acting`], what embedding code and the Python bindings use).
+//! header; or several of them acting together as an ensemble ([`TrainedPolicy::ensemble`]).
+//! It evaluates on held-out seeds ([`TrainedPolicy::evaluate`], what `guro eval` runs) or acts
+//! one step at a time ([`Acting`], what embedding code and the Python bindings use).
 //!
 //! # Example
 //! ```no_run
@@ -28,13 +29,13 @@ use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
 use guro_dt::{Actor, CheckpointMeta, DecisionTransformer};
-use guro_sim::{EpisodeMetrics, Task};
+use guro_sim::{BoxError, Controller, EpisodeMetrics, StepOutcome, Task, World};
 
 use crate::ActionSpace;
 use crate::baselines::nets::GaussianMlp;
 use crate::baselines::policy::{PolicyMeta, evaluate_policy, is_policy_file, load_policy, mlp_action};
 use crate::error::{Context, Result};
-use crate::eval::{EvalLog, evaluate};
+use crate::eval::{EvalLog, evaluate, evaluate_controller};
 use guro_log::bail;
 
 /// `Ok` when observations of encoding `stored` (`None`: the original one) are `task`'s; else
@@ -52,7 +53,7 @@ pub(crate) fn same_encoding(stored: Option<&str>, task: &dyn Task) -> std::resul
     ))
 }
 
-/// A policy checkpoint, loaded.
+/// A policy checkpoint, loaded; or an ensemble of them.
 pub struct TrainedPolicy {
     path: PathBuf,
     kind: Kind,
@@ -71,6 +72,8 @@ enum Kind {
         net: Box<GaussianMlp>,
         meta: Box<PolicyMeta>,
     },
+    /// Two or more policies acting together (see [`TrainedPolicy::ensemble`]).
+    Ensemble(Vec<TrainedPolicy>),
 }
 
 impl std::fmt::Debug for TrainedPolicy {
@@ -121,18 +124,86 @@ impl TrainedPolicy {
         Ok(Self { path, kind })
     }
 
-    /// The file it was read from.
+    /// Several policies acting together: at every control step each member acts on the same
+    /// observation and reward, keeping its own context, normaliser and return-to-go, and the
+    /// mean of the members' executed actions is executed. Members are typically the same
+    /// recipe's runs on different seeds (BENCHMARKS.md, session 49: on `uneven`, three seeds'
+    /// DTs acting together walk more held-out episodes than each of them). One member is that
+    /// policy itself, unchanged.
+    ///
+    /// # Example
+    /// ```no_run
+    /// use burn::tensor::Device;
+    /// use guro_train::TrainedPolicy;
+    ///
+    /// let device = Device::flex();
+    /// let members = ["runs/uneven-s0", "runs/uneven-s1", "runs/uneven-s2"]
+    ///     .iter()
+    ///     .map(|run| TrainedPolicy::load(run.as_ref(), &device))
+    ///     .collect::<Result<Vec<_>, _>>()?;
+    /// let policy = TrainedPolicy::ensemble(members)?;
+    /// assert_eq!(policy.members().len(), 3);
+    /// assert_eq!(policy.algo(), "ensemble");
+    /// # Ok::<(), guro_train::TrainError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// No member, or members that differ in observation or action size, observation encoding
+    /// or action space (naming the first member and the one that differs).
+    pub fn ensemble(members: Vec<TrainedPolicy>) -> Result<Self> {
+        let mut members = members.into_iter().flat_map(TrainedPolicy::into_members).collect::<Vec<_>>();
+        let Some(first) = members.first() else { bail!("an ensemble needs at least one policy, got none") };
+        for other in &members[1..] {
+            let differs = if other.sizes() != first.sizes() {
+                let ((o, a), (o1, a1)) = (first.sizes(), other.sizes());
+                Some(format!("observations of {o} and actions of {a}, against {o1} and {a1}"))
+            } else if other.obs_encoding() != first.obs_encoding() {
+                Some(format!("observation encodings {:?} and {:?}", first.obs_encoding(), other.obs_encoding()))
+            } else if other.action_space() != first.action_space() {
+                Some(format!("{:?} and {:?} action spaces", first.action_space(), other.action_space()))
+            } else {
+                None
+            };
+            if let Some(d) = differs {
+                bail!("'{}' and '{}' cannot act as one ensemble: {d}", first.path.display(), other.path.display());
+            }
+        }
+        if members.len() == 1 {
+            return Ok(members.remove(0));
+        }
+        Ok(Self { path: first.path.clone(), kind: Kind::Ensemble(members) })
+    }
+
+    fn into_members(self) -> Vec<TrainedPolicy> {
+        match self.kind {
+            Kind::Ensemble(members) => members,
+            _ => vec![self],
+        }
+    }
+
+    /// An ensemble's members, in the order given; a single policy is its own one member.
+    #[must_use]
+    pub fn members(&self) -> &[TrainedPolicy] {
+        match &self.kind {
+            Kind::Ensemble(members) => members,
+            _ => std::slice::from_ref(self),
+        }
+    }
+
+    /// The file it was read from (an ensemble's: its first member's).
     #[must_use]
     pub fn path(&self) -> &Path {
         &self.path
     }
 
-    /// Which learner wrote it: `dt` (GuRO), `odt`, `sac` or `trpo`.
+    /// Which learner wrote it: `dt` (GuRO), `odt`, `sac` or `trpo`; `ensemble` for several
+    /// acting together.
     #[must_use]
     pub fn algo(&self) -> &str {
         match &self.kind {
             Kind::Dt { algo, .. } => algo,
             Kind::Mlp { meta, .. } => &meta.algo,
+            Kind::Ensemble(_) => "ensemble",
         }
     }
 
@@ -142,24 +213,30 @@ impl TrainedPolicy {
         match &self.kind {
             Kind::Dt { space, .. } => *space,
             Kind::Mlp { meta, .. } => meta.action_space,
+            Kind::Ensemble(members) => members[0].action_space(),
         }
     }
 
-    /// The return-to-go a Decision Transformer is conditioned on (`None` for an MLP).
+    /// The return-to-go a Decision Transformer is conditioned on (`None` for an MLP, and for
+    /// an ensemble, whose members each have their own: see [`TrainedPolicy::members`]).
     #[must_use]
     pub fn target_return(&self) -> Option<f64> {
         match &self.kind {
             Kind::Dt { target, .. } => Some(*target),
-            Kind::Mlp { .. } => None,
+            Kind::Mlp { .. } | Kind::Ensemble(_) => None,
         }
     }
 
-    /// Conditions a Decision Transformer on `target` instead of its stored target (an MLP
-    /// ignores it).
+    /// Conditions a Decision Transformer (every one of an ensemble) on `target` instead of its
+    /// stored target (an MLP ignores it).
     #[must_use]
     pub fn with_target_return(mut self, target: Option<f64>) -> Self {
-        if let (Kind::Dt { target: t, .. }, Some(v)) = (&mut self.kind, target) {
-            *t = v;
+        match (&mut self.kind, target) {
+            (Kind::Dt { target: t, .. }, Some(v)) => *t = v,
+            (Kind::Ensemble(members), Some(_)) => {
+                *members = std::mem::take(members).into_iter().map(|m| m.with_target_return(target)).collect();
+            }
+            _ => {}
         }
         self
     }
@@ -170,6 +247,7 @@ impl TrainedPolicy {
         match &self.kind {
             Kind::Dt { meta, .. } => (meta.config.state_dim, meta.config.act_dim),
             Kind::Mlp { meta, .. } => (meta.config.obs_dim, meta.config.act_dim),
+            Kind::Ensemble(members) => members[0].sizes(),
         }
     }
 
@@ -179,6 +257,9 @@ impl TrainedPolicy {
     /// # Errors
     /// The sizes or the encodings differ.
     pub fn check_task(&self, task: &dyn Task) -> Result<()> {
+        if let Kind::Ensemble(members) = &self.kind {
+            return members.iter().try_for_each(|m| m.check_task(task));
+        }
         let (obs, act) = self.sizes();
         if obs != task.obs_dim() || act != task.act_dim() {
             bail!(
@@ -202,11 +283,12 @@ impl TrainedPolicy {
         match &self.kind {
             Kind::Dt { meta, .. } => meta.extra.get("obs_encoding").and_then(serde_json::Value::as_str),
             Kind::Mlp { meta, .. } => meta.obs_encoding.as_deref(),
+            Kind::Ensemble(members) => members[0].obs_encoding(),
         }
     }
 
     /// One episode of `task` per world seed in `seeds` with the policy acting alone (see
-    /// [`evaluate`] and [`evaluate_policy`]).
+    /// [`evaluate`] and [`evaluate_policy`]; an ensemble acts as [`Acting::act`] does).
     ///
     /// # Errors
     /// Log write errors.
@@ -222,6 +304,16 @@ impl TrainedPolicy {
                 evaluate(model, &meta.config, &meta.normalizer, task, seeds, *target, *gamma, *space, device, log)
             }
             Kind::Mlp { net, meta } => evaluate_policy(net, meta, task, seeds, device, log),
+            Kind::Ensemble(members) => {
+                let paths: Vec<String> = members.iter().map(|m| m.path.display().to_string()).collect();
+                let describe = serde_json::json!({ "controller": "ensemble", "members": paths });
+                let note = format!("an ensemble of {} policies", members.len());
+                let mut steps = Steps { acting: self.acting(device), obs: vec![0.0; task.obs_dim()], reward: 0.0 };
+                evaluate_controller(task, seeds, &mut steps, describe, &note, log, |s| {
+                    s.acting.reset();
+                    s.reward = 0.0;
+                })
+            }
         }
     }
 
@@ -237,13 +329,34 @@ impl TrainedPolicy {
                 target: *target,
             },
             Kind::Mlp { net, meta } => Mind::Mlp { net: net.clone(), normalizer: meta.normalizer.clone() },
+            Kind::Ensemble(members) => Mind::Ensemble(members.iter().map(|m| m.acting(device)).collect()),
         };
         Acting { mind, space: self.action_space(), device: device.clone() }
     }
 }
 
+/// [`Acting`] as a controller of whole episodes.
+struct Steps {
+    acting: Acting,
+    obs: Vec<f64>,
+    reward: f64,
+}
+
+impl Controller for Steps {
+    fn act(&mut self, task: &dyn Task, world: &mut World, action: &mut [f64]) -> std::result::Result<(), BoxError> {
+        world.observe(task, &mut self.obs);
+        action.copy_from_slice(&self.acting.act(task, world.data().time(), &self.obs, self.reward));
+        Ok(())
+    }
+
+    fn after_step(&mut self, outcome: &StepOutcome) {
+        self.reward = outcome.reward;
+    }
+}
+
 /// A [`TrainedPolicy`] acting step by step: a Decision Transformer keeps its context (the last
-/// K observations, actions and returns-to-go) between calls; an MLP is memoryless.
+/// K observations, actions and returns-to-go) between calls; an MLP is memoryless; an
+/// ensemble's members each keep their own.
 pub struct Acting {
     mind: Mind,
     space: ActionSpace,
@@ -253,6 +366,7 @@ pub struct Acting {
 enum Mind {
     Dt { actor: Box<Actor>, target: f64 },
     Mlp { net: Box<GaussianMlp>, normalizer: guro_dt::ObsNormalizer },
+    Ensemble(Vec<Acting>),
 }
 
 impl std::fmt::Debug for Acting {
@@ -265,14 +379,17 @@ impl Acting {
     /// Starts a new episode (a Decision Transformer forgets its context and is conditioned on
     /// its target again).
     pub fn reset(&mut self) {
-        if let Mind::Dt { actor, target } = &mut self.mind {
-            actor.reset(*target as f32);
+        match &mut self.mind {
+            Mind::Dt { actor, target } => actor.reset(*target as f32),
+            Mind::Ensemble(members) => members.iter_mut().for_each(Acting::reset),
+            Mind::Mlp { .. } => {}
         }
     }
 
     /// The action to execute for `observation` at episode time `time` (s), `reward` being the
     /// reward of the previous step (0 at the first): the deterministic output, read in the
-    /// policy's action space — what [`TrainedPolicy::evaluate`] executes.
+    /// policy's action space — what [`TrainedPolicy::evaluate`] executes. An ensemble's is
+    /// the mean of its members' executed actions.
     ///
     /// # Panics
     /// If `observation` does not have the policy's observation size (check it first with
@@ -281,10 +398,23 @@ impl Acting {
         let mut a = match &mut self.mind {
             Mind::Dt { actor, .. } => actor.act(observation, reward),
             Mind::Mlp { net, normalizer } => mlp_action(net, normalizer, &self.device, observation),
+            Mind::Ensemble(members) => return mean_action(members, task, time, observation, reward),
         };
         self.space.execute(task, time, &mut a);
         a
     }
+}
+
+/// The mean of `members`' executed actions: each acts on the same observation and reward.
+fn mean_action(members: &mut [Acting], task: &dyn Task, time: f64, observation: &[f64], reward: f64) -> Vec<f64> {
+    let n = members.len() as f64;
+    let mut mean = vec![0.0; task.act_dim()];
+    for member in members {
+        for (out, a) in mean.iter_mut().zip(member.act(task, time, observation, reward)) {
+            *out += a / n;
+        }
+    }
+    mean
 }
 
 #[cfg(test)]
@@ -298,6 +428,12 @@ mod tests {
         std::fs::write(&path, b"not a checkpoint").unwrap();
         let err = TrainedPolicy::load(&path, &Device::flex()).unwrap_err().to_string();
         assert!(err.contains("junk.ckpt"), "{err}");
+    }
+
+    #[test]
+    fn an_ensemble_of_no_policy_is_refused() {
+        let err = TrainedPolicy::ensemble(Vec::new()).unwrap_err().to_string();
+        assert!(err.contains("at least one policy"), "{err}");
     }
 
     #[test]

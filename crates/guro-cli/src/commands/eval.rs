@@ -19,10 +19,13 @@ use guro_train::{EvalLog, EvalSummary, References, TrainedPolicy};
 pub struct EvalReport {
     /// Task.
     pub task: String,
-    /// The model file.
+    /// The model file (an ensemble's first member's).
     pub checkpoint: String,
-    /// What the checkpoint holds: `dt` (GuRO), `sac` or `trpo`.
+    /// What the checkpoint holds: `dt` (GuRO), `odt`, `sac` or `trpo`; `ensemble` for several
+    /// `--checkpoint`s acting together.
     pub policy: String,
+    /// The policies that acted: one, or an ensemble's members in the order given.
+    pub members: Vec<EvalMember>,
     /// Seed.
     pub seed: u64,
     /// Grounds the episodes were spread over: episode i played on the terrain of seed + (i mod
@@ -42,6 +45,17 @@ pub struct EvalReport {
     pub log: Option<String>,
 }
 
+/// One policy of `guro eval`'s report.
+#[derive(Debug, Serialize)]
+pub struct EvalMember {
+    /// The model file.
+    pub checkpoint: String,
+    /// What it holds: `dt` (GuRO), `odt`, `sac` or `trpo`.
+    pub policy: String,
+    /// Its return-to-go target (Decision Transformers only).
+    pub target_return: Option<f64>,
+}
+
 /// Runs `guro eval`.
 ///
 /// # Errors
@@ -55,7 +69,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let seeds = guro_train::eval::held_out_seeds(args.seed, args.episodes).with_context(|| {
         format!("--seed {} is too large: episode i starts from world seed 2^40 + seed·10^6 + i, a u64", args.seed)
     })?;
-    let trained = TrainedPolicy::load(&args.checkpoint, &device)?.with_target_return(args.target_return);
+    let members =
+        args.checkpoint.iter().map(|c| TrainedPolicy::load(c, &device)).collect::<guro_train::Result<Vec<_>>>()?;
+    let trained = TrainedPolicy::ensemble(members)?.with_target_return(args.target_return);
     for ground in &grounds {
         trained.check_task(ground.as_ref())?;
     }
@@ -68,7 +84,12 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                 command: "eval".into(),
                 task: task.name().into(),
                 seed: args.seed,
-                config: json!({ "checkpoint": path.display().to_string(), "task": task.config(), "target_return": target }),
+                config: json!({
+                    "checkpoint": path.display().to_string(),
+                    "members": trained.members().iter().map(|m| m.path().display().to_string()).collect::<Vec<_>>(),
+                    "task": task.config(),
+                    "target_return": target
+                }),
             },
         )?),
         None => None,
@@ -104,6 +125,15 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         task: task.name().into(),
         checkpoint: path.display().to_string(),
         policy: trained.algo().to_string(),
+        members: trained
+            .members()
+            .iter()
+            .map(|m| EvalMember {
+                checkpoint: m.path().display().to_string(),
+                policy: m.algo().to_string(),
+                target_return: m.target_return(),
+            })
+            .collect(),
         seed: args.seed,
         terrains: args.terrains,
         target_return: target,
@@ -113,10 +143,16 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         log: log_path,
     };
     let human = format!(
-        "eval | {} | {} ({}) | {} episodes{}\nmean return {:.2}  mean reward {:.4}  success {:.0}%  fell {:.0}%  progress {:.2} m{}{}",
+        "eval | {} | {} | {} episodes{}\nmean return {:.2}  mean reward {:.4}  success {:.0}%  fell {:.0}%  progress {:.2} m{}{}",
         report.task,
-        report.checkpoint,
-        report.policy,
+        match report.members.as_slice() {
+            [one] => format!("{} ({})", one.checkpoint, one.policy),
+            many => format!(
+                "an ensemble of {}: {}",
+                many.len(),
+                many.iter().map(|m| format!("{} ({})", m.checkpoint, m.policy)).collect::<Vec<_>>().join(", ")
+            ),
+        },
         summary.episodes,
         if args.terrains > 1 {
             format!(" on {} grounds (terrain seeds {} to {})", args.terrains, args.seed, args.seed + args.terrains - 1)

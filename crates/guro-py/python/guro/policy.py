@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from typing import Optional, Union
+from typing import List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -11,9 +11,13 @@ from . import _guro
 from ._util import TaskConfig, array, floats, overrides
 
 
+PathLike = Union[str, "os.PathLike[str]"]
+
+
 class Policy:
     """A trained policy acting on a task: GuRO's or Online-DT's Decision Transformer, or a SAC
-    or TRPO network, executing the deterministic action ``guro eval`` executes.
+    or TRPO network, executing the deterministic action ``guro eval`` executes; or several of
+    them acting together (an ensemble: the mean of their actions).
 
     A Decision Transformer keeps its context (the last K observations, actions and
     returns-to-go) between calls, so call ``reset`` at the start of each episode and ``act``
@@ -35,7 +39,8 @@ class Policy:
 
     @property
     def algo(self) -> str:
-        """Which learner wrote it: ``dt`` (GuRO), ``odt``, ``sac`` or ``trpo``."""
+        """Which learner wrote it: ``dt`` (GuRO), ``odt``, ``sac`` or ``trpo``; ``ensemble``
+        for several."""
         return self._core.algo
 
     @property
@@ -45,13 +50,19 @@ class Policy:
 
     @property
     def target_return(self) -> Optional[float]:
-        """The return-to-go a Decision Transformer is conditioned on (None for an MLP)."""
+        """The return-to-go a Decision Transformer is conditioned on (None for an MLP or an
+        ensemble)."""
         return self._core.target_return
 
     @property
     def path(self) -> str:
-        """The checkpoint file read."""
+        """The checkpoint file read (an ensemble's first member's)."""
         return self._core.path
+
+    @property
+    def paths(self) -> List[str]:
+        """The checkpoint files read, one per member."""
+        return self._core.paths
 
     def reset(self) -> None:
         """Starts a new episode."""
@@ -66,7 +77,7 @@ class Policy:
 
 
 def load_policy(
-    path: Union[str, "os.PathLike[str]"],
+    path: Union[PathLike, Sequence[PathLike]],
     task: str,
     *,
     seed: int = 0,
@@ -75,6 +86,12 @@ def load_policy(
     target_return: Optional[float] = None,
 ) -> Policy:
     """Reads the checkpoint at `path` (``model.ckpt``, ``average.ckpt``, ``policy.ckpt``, a
-    checkpoint folder or a run folder) for `task`; its sizes must be the task's."""
+    checkpoint folder or a run folder) for `task`; its sizes must be the task's. A list of
+    paths is an ensemble, as ``guro eval`` with several ``--checkpoint``: the members act on the
+    same observations and the mean of their actions is executed::
+
+        policy = guro.load_policy(["runs/uneven-s0", "runs/uneven-s1", "runs/uneven-s2"], task="uneven")
+    """
     file, text = overrides(task_config, "task_config")
-    return Policy(_guro.Policy(os.fspath(path), task, seed, seconds, file, text, target_return))
+    paths = [path] if isinstance(path, (str, os.PathLike)) else list(path)
+    return Policy(_guro.Policy([os.fspath(p) for p in paths], task, seed, seconds, file, text, target_return))
