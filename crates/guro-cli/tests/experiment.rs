@@ -49,8 +49,8 @@ fn plan_prints_one_command_per_run() {
     assert_eq!(lines.len(), 4, "{lines:?}");
     assert!(lines[0].starts_with("guro experiment run ") && lines[0].ends_with("--only flat/ours/seed-0"), "{lines:?}");
     assert!(lines[3].ends_with("--only flat/trpo/seed-1"), "{lines:?}");
-    // the paper's design and the small one are valid specs
-    for f in ["paper.toml", "small.toml"] {
+    // the paper's design, the small one and the uneven ensemble are valid specs
+    for f in ["paper.toml", "small.toml", "uneven-ensemble.toml"] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments").join(f);
         let v =
             last_json(&guro().args(["experiment", "plan", "--json"]).arg(&p).assert().success().get_output().stdout);
