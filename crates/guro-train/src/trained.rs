@@ -127,9 +127,9 @@ impl TrainedPolicy {
     /// Several policies acting together: at every control step each member acts on the same
     /// observation and reward, keeping its own context, normaliser and return-to-go, and the
     /// mean of the members' executed actions is executed. Members are typically the same
-    /// recipe's runs on different seeds (BENCHMARKS.md, session 49: on `uneven`, three seeds'
-    /// DTs acting together walk more held-out episodes than each of them). One member is that
-    /// policy itself, unchanged.
+    /// recipe's runs on different seeds (BENCHMARKS.md, sessions 49 and 51: on `uneven`, six
+    /// seeds' DTs acting together walk 46–51 of 60 held-out episodes, one alone 28 on average).
+    /// One member is that policy itself, unchanged.
     ///
     /// # Example
     /// ```no_run
